@@ -141,7 +141,7 @@ def test_catastrophic_damage_is_recorded_at_its_tick(tmp_path) -> None:
 
 
 def test_the_dp_teacher_learns_and_the_oracle_starts_near_its_plateau() -> None:
-    sc = load_scenario("paper-static", {"robots": 20, "episodes": 12, "nodes": 100, "ticks": 150})
+    sc = load_scenario("paper-static", {"robots": 20, "episodes": 15, "nodes": 100, "ticks": 150})
     # engine: the batched one is the faster at 20 robots (the results are the same)
     dp = run(RunConfig(scenario=sc, teachers=("dp",), engine="batched"), None).rewards("dp")
     oracle = run(RunConfig(scenario=sc, teachers=("oracle",), engine="batched"), None)

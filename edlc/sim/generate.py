@@ -26,6 +26,7 @@ from typing import Literal
 
 import numpy as np
 
+from edlc import portable_math
 from edlc.sim.graph import GraphError, NavGraph
 
 __all__ = [
@@ -165,7 +166,7 @@ def _edit_pairs(
     keep = rng.random(existing.size) >= p_delete
     ki, kj, kc = i[keep], j[keep], cost[keep]
     if cost_noise > 0 and kc.size:
-        noise = rng.normal(0.0, cost_noise, size=kc.size)
+        noise = cost_noise * portable_math.standard_normal(rng, kc.size)
         kc = kc * (1.0 + noise) if noise_mode == "relative" else kc + noise
     ai, aj = _absent_pairs(n, existing, p_add, rng)
     ni, nj = np.concatenate([ki, ai]), np.concatenate([kj, aj])
@@ -179,7 +180,7 @@ def _edit_pairs(
 
 def _lengths(coords: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     d = coords[i] - coords[j]
-    return np.hypot(d[:, 0], d[:, 1])
+    return portable_math.hypot_array(d[:, 0], d[:, 1])
 
 
 def generate_graph(

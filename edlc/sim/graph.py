@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from edlc import portable_math
 from edlc.errors import EdlcError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -298,7 +299,7 @@ class NavGraph:
     def distances(self, u: Any, v: Any) -> np.ndarray:
         """Euclidean distance between nodes ``u`` and ``v`` (vectorized)."""
         d = self.coords[np.asarray(u)] - self.coords[np.asarray(v)]
-        return np.hypot(d[..., 0], d[..., 1])
+        return portable_math.hypot_array(d[..., 0], d[..., 1])
 
     def edge_lengths(self) -> np.ndarray:
         """Euclidean length of every edge, in edge order."""

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from edlc import portable_math
 from edlc.sim.graph import NavGraph
 from edlc.teachers.base import TeacherError, UpdateStats, scalar
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
@@ -68,7 +69,7 @@ class EpsilonSchedule:
         elif np.isinf(ratio):
             new = self.cap
         else:
-            new = min(self.cap, self.k * eps * ratio**self.a)
+            new = min(self.cap, self.k * eps * portable_math.power(ratio, self.a))
         if self.pin_at_floor:
             return new
         if new > eps:

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from edlc import portable_math
 from edlc.sim.swarm import GROUPS
 from edlc.teachers.channel import Channel
 from edlc.teachers.messages import MessageKind, MessageLog
@@ -307,12 +308,12 @@ class School:
                 factor = (reward + 1) / (promised + 1) * (expected_damage + 1) / (damage + 1)
                 if not (np.isfinite(factor) and factor > 0):
                     continue
-                log_factor = float(np.log(factor))
+                log_factor = portable_math.log(factor)
                 if np.isnan(self.baseline[r]):
                     self.baseline[r] = log_factor
                 relative = log_factor - self.baseline[r]
                 self.baseline[r] += BASELINE_RATE * (log_factor - self.baseline[r])
-                self.trust[r, t] = min(hi, max(lo, self.trust[r, t] * float(np.exp(relative))))
+                self.trust[r, t] = min(hi, max(lo, self.trust[r, t] * portable_math.exp(relative)))
             self.used[r] = False
             top = self.trust[r].max()
             if top > 0:

@@ -19,6 +19,8 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
+from edlc.portable_math import sin_cos_array
+
 __all__ = ["BodySpace", "sunflower"]
 
 _POS = pb.BodyFields.POSITION
@@ -38,7 +40,8 @@ def sunflower(n: int, centre: np.ndarray, spacing: float, lo: float, hi: float) 
     while len(out) < n:
         k = np.arange(k0, k0 + 2 * n + 16, dtype=np.float64)
         r = c * np.sqrt(k + 0.5)
-        pts = centre + np.stack([r * np.cos(k * _GOLDEN), r * np.sin(k * _GOLDEN)], axis=1)
+        sin, cos = sin_cos_array(k * _GOLDEN)
+        pts = centre + np.stack([r * cos, r * sin], axis=1)
         inside = np.all((pts >= lo) & (pts <= hi), axis=1)
         out = np.concatenate([out, pts[inside]])
         k0 += k.size

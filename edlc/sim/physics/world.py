@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from edlc.portable_math import atan2_array, cabs, cmul
 from edlc.sim.physics.params import PhysicsParams
 from edlc.sim.physics.space import BodySpace, sunflower
 from edlc.sim.rescue import RewardKind
@@ -319,9 +320,10 @@ class PhysicsWorld:
         xy = self.graph.coords
         a = xy[src, 0] + 1j * xy[src, 1]
         b = xy[dst, 0] + 1j * xy[dst, 1]
-        length = np.abs(b - a)
-        u = np.divide(b - a, length, out=np.zeros_like(a), where=length > 0)
-        right = -1j * u * self.params.lane_offset  # keep right: the direction turned clockwise
+        length = cabs(b - a)
+        u = np.divide(b - a, length, out=np.zeros_like(a), where=length > 0)  # complex/real: exact
+        # keep right: -i u, the direction turned clockwise (written out: no complex product)
+        right = (u.imag - 1j * u.real) * self.params.lane_offset
         self._lane[robots] = a + right
         self._dir[robots] = u
         self._len[robots] = length
@@ -353,7 +355,7 @@ class PhysicsWorld:
         for k in range(p.substeps):
             if m.size:  # pure pursuit: aim `look` ahead of the projection on the lane ...
                 q = z[m]
-                w = (q - lane) * back  # (along the lane, off the lane to the left)
+                w = cmul(q - lane, back)  # (along the lane, off the lane to the left)
                 s = w.real
                 out = np.abs(w.imag - off) > band  # (the lane is `off` right of the centre)
                 out &= s >= 0.0
@@ -362,7 +364,7 @@ class PhysicsWorld:
                 np.minimum(np.maximum(s, 0.0, out=s), length, out=s)  # (ufuncs: np.clip is slow)
                 aim = lane + u * s
                 aim -= q
-                dist = np.abs(aim)
+                dist = cabs(aim)
                 np.maximum(dist, 1e-12, out=dist)
                 scale = np.divide(vmax, dist, out=dist)
                 np.minimum(scale, 1.0 / dt, out=scale)
@@ -371,7 +373,7 @@ class PhysicsWorld:
             bodies.step(dt)
             z = bodies.positions()
             if m.size:
-                there = np.abs(z[m] - goal) <= reach
+                there = cabs(z[m] - goal) <= reach
                 if there.any():
                     done = m[there]
                     self.arrived[done] = True
@@ -383,5 +385,5 @@ class PhysicsWorld:
         self.steps[m] += p.substeps
         self.pos = z
         v = bodies.velocities()
-        turning = np.abs(v) > 1e-9
-        self.heading[turning] = np.angle(v[turning])
+        turning = cabs(v) > 1e-9
+        self.heading[turning] = atan2_array(v[turning].imag, v[turning].real)

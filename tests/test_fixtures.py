@@ -8,19 +8,21 @@ Regenerate on purpose with `edlc fixtures update` (and review what it says chang
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
-from edlc.fixtures import FIXTURES_DIR, _stable, check_fixture, load_specs
 from edlc.record import read_run
 from edlc.record.info import run_summary
+from edlc.testing.fixtures import check_fixture, load_specs, stable_summary
 
-SPECS = load_specs()
+FIXTURES_DIR = Path(__file__).resolve().parent.parent / "datasets" / "fixtures"
+SPECS = load_specs(FIXTURES_DIR)
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=[s.name for s in SPECS])
 def test_fixture_resimulates_identically(spec):
-    problem = check_fixture(spec)
+    problem = check_fixture(spec, FIXTURES_DIR)
     assert problem is None, problem
 
 
@@ -28,7 +30,7 @@ def test_fixture_resimulates_identically(spec):
 def test_fixture_summary_matches_stored_info(spec):
     path = FIXTURES_DIR / f"{spec.name}.mcap"
     stored = json.loads(path.with_suffix(".info.json").read_text())
-    assert _stable(run_summary(path)) == stored
+    assert stable_summary(run_summary(path)) == stored
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=[s.name for s in SPECS])
@@ -52,7 +54,7 @@ def test_changed_world_rule_names_fixture_topic_and_tick(monkeypatch):
 
     monkeypatch.setattr(rescue.RescueSwarm, "__init__", patched)
     spec = next(s for s in SPECS if s.name == "static")
-    problem = check_fixture(spec)
+    problem = check_fixture(spec, FIXTURES_DIR)
     assert problem is not None
     assert problem.startswith("fixture static: tick ")
     assert "/swarm/state" in problem or "/rewards" in problem

@@ -1,4 +1,4 @@
-"""Verified replay (edlc.experiment_verify): re-simulate a recording and compare every message."""
+"""Verified replay (edlc.experiment.verify): re-simulate a recording and compare every message."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from mcap.writer import Writer
 
 from edlc.errors import EdlcError
 from edlc.experiment import RunConfig, run
-from edlc.experiment_verify import first_difference, verify_run
+from edlc.experiment.verify import first_difference, verify_run
 from edlc.lifecycle.bootstrap import initial_teacher
 from edlc.lifecycle.registry import Registry
 from edlc.record.proto.swarm_pb2 import SwarmState

@@ -1,17 +1,32 @@
 """The ``edlc`` application: global options and the registration of every command group.
 
-Each command module exposes ``register(app)``; heavy libraries (pandas, rerun, dask, pymunk) are
+Each command module (one per command or group) exposes ``register(app)``; a module that fails to
+import stops the app with its error. Heavy libraries (pandas, rerun, dask, pymunk) are
 imported inside the commands that need them so that ``edlc --help`` stays fast.
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Annotated
 
 import typer
 
 from edlc import __version__
+from edlc.cli import (
+    cycle,
+    deploy,
+    diff,
+    fixtures,
+    info,
+    recover,
+    registry,
+    replay,
+    report,
+    retrain,
+    simulate,
+    sweep,
+    xbt,
+)
 from edlc.cli.common import set_debug
 
 __all__ = ["app", "main"]
@@ -30,19 +45,9 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-# Command modules, each with a ``register(app)`` function. Order is the order in --help.
-COMMAND_MODULES = (
-    "edlc.cli.simulate",
-    "edlc.cli.replay",
-    "edlc.cli.record",
-    "edlc.cli.feedback",
-    "edlc.cli.retrain",
-    "edlc.cli.lifecycle",
-    "edlc.cli.cycle",
-    "edlc.cli.sweep",
-    "edlc.cli.xbt",
-    "edlc.cli.fixtures",
-)
+# One module per command or command group, each with ``register(app)``; the order is --help's.
+COMMANDS = (simulate, replay, diff, info, recover, report, retrain, deploy, registry, cycle, sweep,
+            xbt, fixtures)
 
 
 def _version(value: bool) -> None:
@@ -66,13 +71,7 @@ def _root(
     set_debug(debug)
 
 
-for _name in COMMAND_MODULES:
-    try:
-        _module = importlib.import_module(_name)
-    except ModuleNotFoundError as _exc:  # a command group not built yet
-        if _exc.name != _name:
-            raise
-        continue
+for _module in COMMANDS:
     _module.register(app)
 
 

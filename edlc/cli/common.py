@@ -8,20 +8,46 @@ Every command is wrapped with :func:`cli_errors`: an :class:`~edlc.errors.EdlcEr
 from __future__ import annotations
 
 import functools
+import json
 import os
 import sys
 from collections.abc import Callable
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
 
 import typer
 
 from edlc.errors import EdlcError
+from edlc.record.errors import RecordError
 
-__all__ = ["cli_errors", "debug_enabled", "fail", "print_err", "set_debug"]
+__all__ = [
+    "AliasOpt",
+    "JsonOpt",
+    "RegistryOpt",
+    "check_run_file",
+    "cli_errors",
+    "debug_enabled",
+    "echo_json",
+    "fail",
+    "print_err",
+    "set_debug",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 _DEBUG = {"on": False}
+
+RegistryOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--registry",
+        help="Registry directory (default ./.edlc/registry).",
+        envvar="EDLC_REGISTRY",
+        show_default=False,
+    ),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")]
+AliasOpt = Annotated[str, typer.Option("--alias", "-a", help="The alias to move.")]
 
 
 def set_debug(on: bool) -> None:
@@ -81,3 +107,20 @@ def cli_errors(fn: F) -> F:
             raise typer.Exit(130) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def echo_json(data: Any) -> None:
+    """Print ``data`` as indented, key-sorted JSON."""
+    typer.echo(json.dumps(data, indent=2, sort_keys=True))
+
+
+def check_run_file(path: Path) -> None:
+    """Fail with one line when ``path`` is not a run file (missing, or a directory).
+
+    Raises:
+        RecordError: ``PATH: no such file`` or ``PATH is a directory, not a run file``.
+    """
+    if not path.exists():
+        raise RecordError(f"{path}: no such file")
+    if path.is_dir():
+        raise RecordError(f"{path} is a directory, not a run file")

@@ -15,8 +15,12 @@ fixtures_app = typer.Typer(
     help="Check or regenerate the stored regression fixture runs.", no_args_is_help=True
 )
 
+DEFAULT_FOLDER = Path("datasets/fixtures")
+"""The repository's fixture folder, relative to the current directory."""
+
 _Folder = Annotated[
-    Path | None, typer.Option(help="Fixture folder (default: the repository's datasets/fixtures).")
+    Path,
+    typer.Option(help="Fixture folder (with fixtures.toml); default: datasets/fixtures here."),
 ]
 
 
@@ -24,17 +28,16 @@ _Folder = Annotated[
 @cli_errors
 def check(
     names: Annotated[list[str] | None, typer.Argument(help="Fixtures (default: all).")] = None,
-    folder: _Folder = None,
+    folder: _Folder = DEFAULT_FOLDER,
 ) -> None:
     """Re-simulate every fixture and compare it with its stored recording."""
-    from edlc.fixtures import FIXTURES_DIR, check_fixture, load_specs
+    from edlc.testing.fixtures import check_fixture, load_specs
 
-    root = folder or FIXTURES_DIR
     problems = []
-    for spec in load_specs(root):
+    for spec in load_specs(folder):
         if names and spec.name not in names:
             continue
-        problem = check_fixture(spec, root)
+        problem = check_fixture(spec, folder)
         typer.echo(problem or f"{spec.name}: identical")
         if problem:
             problems.append(problem)
@@ -46,12 +49,12 @@ def check(
 @cli_errors
 def update(
     names: Annotated[list[str] | None, typer.Argument(help="Fixtures (default: all).")] = None,
-    folder: _Folder = None,
+    folder: _Folder = DEFAULT_FOLDER,
 ) -> None:
     """Regenerate fixtures on purpose and print what changed."""
-    from edlc.fixtures import FIXTURES_DIR, update_fixtures
+    from edlc.testing.fixtures import update_fixtures
 
-    for line in update_fixtures(folder or FIXTURES_DIR, names or None):
+    for line in update_fixtures(folder, names or None):
         typer.echo(line)
 
 

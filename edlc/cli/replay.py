@@ -1,8 +1,7 @@
-"""``edlc replay`` (terminal playback, JSON stream, Rerun, verification) and ``edlc diff``."""
+"""``edlc replay``: terminal playback, JSON stream, Rerun, verification."""
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import sys
@@ -13,61 +12,17 @@ from typing import Annotated, Any
 
 import typer
 
-from edlc.cli.common import cli_errors, print_err
+from edlc.cli.common import check_run_file, cli_errors, print_err
 
-__all__ = ["diff", "register", "replay", "verify_hook"]
-
-_VERIFY_MODULES = ("edlc.experiment_verify", "edlc.record.verify")
-
-
-def verify_hook() -> Callable[[Path], Any] | None:
-    """The re-simulation check ``verify_run(path)``, if a module provides it (else ``None``).
-
-    Looked up lazily in ``edlc.experiment_verify``, then ``edlc.record.verify``. The function
-    returns a report; ``replay --verify`` prints ``report.describe()`` (else a line made from
-    ``report.ok`` and ``report.difference.describe()``) and exits 0 when ``report.ok`` (or
-    ``bool(report)``) is true, else 1.
-    """
-    for name in _VERIFY_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name or (exc.name and name.startswith(exc.name + ".")):
-                continue
-            raise
-        fn = getattr(module, "verify_run", None)
-        if fn is not None:
-            return fn  # type: ignore[no-any-return]
-    return None
+__all__ = ["register", "replay"]
 
 
 def _verify(run: Path) -> None:
-    fn = verify_hook()
-    if fn is None:
-        print_err("error: --verify is not available yet")
-        raise typer.Exit(1)
-    report = fn(run)
-    ok = bool(getattr(report, "ok", report))
-    difference = getattr(report, "difference", None)
-    if hasattr(report, "describe"):
-        text = report.describe()
-    elif ok:
-        text = f"verified: re-simulating {run.name} reproduces it"
-    elif hasattr(difference, "describe"):
-        text = f"differs: {difference.describe()}"
-    else:
-        text = str(report)
-    typer.echo(text)
-    raise typer.Exit(0 if ok else 1)
+    from edlc.experiment.verify import verify_run
 
-
-def _check_file(run: Path) -> None:
-    from edlc.record.playback import PlaybackError
-
-    if not run.exists():
-        raise PlaybackError(f"{run}: no such file")
-    if run.is_dir():
-        raise PlaybackError(f"{run} is a directory, not a run file")
+    report = verify_run(run)
+    typer.echo(report.describe())
+    raise typer.Exit(0 if report.ok else 1)
 
 
 def _json_stream(playback: Any) -> None:
@@ -90,7 +45,7 @@ def _swarm_rows(view: Any, title: str) -> Any:
     from rich import box
     from rich.table import Table
 
-    from edlc.record.playback import ACTIVITY_NAMES
+    from edlc.replay.playback import ACTIVITY_NAMES
 
     table = Table(box=box.SIMPLE_HEAD, title=title or None, title_justify="left",
                   pad_edge=False)
@@ -246,9 +201,9 @@ def replay(
         edlc replay runs/small.mcap --rrd small.rrd && rerun small.rrd
         edlc replay runs/small.mcap --screenshot view.png
     """
-    from edlc.record.playback import Selection, open_playback, parse_episodes
+    from edlc.replay.playback import Selection, open_playback, parse_episodes
 
-    _check_file(run)
+    check_run_file(run)
     if verify:
         if as_json or rrd or rerun or screenshot:
             raise typer.BadParameter("cannot be combined with --json, --rrd, --rerun or "
@@ -260,7 +215,7 @@ def replay(
     for warning in playback.run.warnings:
         print_err(f"warning: {warning}")
     if rrd is not None or rerun or screenshot is not None:
-        from edlc.record import rerun_export
+        from edlc.replay.rerun import export as rerun_export
 
         say = print_err if as_json else typer.echo
         carry = any(playback.run.topics[t].schema == "edlc.GraphSnapshot"
@@ -281,50 +236,6 @@ def replay(
     _play(playback, rate)
 
 
-@cli_errors
-def diff(
-    a: Annotated[Path, typer.Argument(help="The first run file.")],
-    b: Annotated[Path, typer.Argument(help="The second run file.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
-) -> None:
-    """Compare two runs message by message; exit 0 if identical, 1 if they differ.
-
-    Per topic, messages are compared in log-time order (log time and payload bytes).
-
-    Shows message counts of both runs and the first differing tick; metadata is not compared.
-
-    Examples:
-        edlc diff runs/a.mcap runs/b.mcap
-        edlc diff runs/a.mcap runs/b.mcap --json | jq .first_difference
-    """
-    from edlc.record.diff import diff_runs
-
-    for p in (a, b):
-        _check_file(p)
-    report = diff_runs(a, b)
-    if as_json:
-        typer.echo(json.dumps(report.to_dict(), sort_keys=True))
-    elif report.identical:
-        typer.echo(f"identical: {report.messages[0]} messages")
-    else:
-        rows = [["topic", "A", "B", "first difference"]]
-        for t in report.topics:
-            rows.append([t.topic, str(t.count_a), str(t.count_b),
-                         "-" if t.identical else f"tick {t.first_tick} (message {t.first_index})"])
-        widths = [max(len(r[i]) for r in rows) for i in range(4)]
-        for r in rows:
-            typer.echo("  ".join(c.ljust(w) if i == 0 else c.rjust(w) if i < 3 else c
-                                 for i, (c, w) in enumerate(zip(r, widths, strict=True))).rstrip())
-        first = report.first
-        assert first is not None
-        typer.echo(f"differ: first difference at tick {first.first_tick} on {first.topic}")
-    for side, complete in (("A", report.complete_a), ("B", report.complete_b)):
-        if not complete:
-            print_err(f"warning: {side} is incomplete (compared as far as it could be read)")
-    raise typer.Exit(0 if report.identical else 1)
-
-
 def register(app: typer.Typer) -> None:
-    """Add the ``replay`` and ``diff`` commands to the app."""
+    """Add the ``replay`` command to the app."""
     app.command("replay")(replay)
-    app.command("diff")(diff)

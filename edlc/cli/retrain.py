@@ -4,52 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from edlc.cli.common import cli_errors
 
 __all__ = ["register"]
-
-
-def retrain_runs(
-    runs: list[Path],
-    teacher: str,
-    *,
-    source: str | None,
-    registry: Any,
-    name: str | None = None,
-) -> tuple[Any, Any]:
-    """Retrain and register; return ``(RetrainResult, VersionInfo)`` (used by ``edlc cycle``)."""
-    from edlc.feedback.retrain import retrain
-    from edlc.lifecycle.registry import open_registry
-
-    reg = open_registry(registry)
-    parent = parent_version = None
-    if source is not None:
-        spec = source if "@" in source else f"{teacher}@{source}"
-        parent, info = reg.load(spec)
-        parent_version = info.spec
-    result = retrain([str(p) for p in runs], teacher, parent=parent, parent_version=parent_version)
-    target = name or teacher
-    parent_ref = None
-    if result.parent_version and result.parent_version.split("@")[0] == target:
-        parent_ref = int(result.parent_version.split("@")[1])
-    info = reg.register(
-        target,
-        result.teacher,
-        parent=parent_ref,
-        trainer={
-            "method": "offline fold of recorded samples",
-            "from": result.parent_version,
-            "episodes_folded": result.episodes_folded,
-            "samples": result.samples,
-        },
-        runs=[r.to_dict() for r in result.runs],
-        metrics=result.evaluation,
-    )
-    return result, info
 
 
 def retrain_command(
@@ -78,6 +39,8 @@ def retrain_command(
       edlc retrain runs/paper-catastrophic-dp-s0.mcap --teacher dp
       edlc retrain runs/a.mcap runs/b.mcap -t dp --from deployed
     """
+    from edlc.lifecycle.retrain import retrain_runs
+
     for path in runs:
         if not path.is_file():
             raise FileNotFoundError(2, "No such file", str(path))

@@ -125,6 +125,7 @@ def simulate(
     import json
 
     from edlc.experiment import RunConfig, run
+    from edlc.lifecycle.registry import open_registry
     from edlc.sim.scenario import load_scenario
     from edlc.teachers.factory import parse_teacher_list
     from edlc.xbt.io import load
@@ -157,6 +158,7 @@ def simulate(
     config = RunConfig(
         scenario=sc, teachers=tuple(teachers), mix=mix, trace_xbt=trace_xbt, engine=engine, **kwargs
     )
+    source = open_registry(registry)  # opened here, read only for NAME@VERSION teachers
     name = Path(scenario).stem if scenario.endswith(".toml") else scenario
     path = out or default_out(name, teachers, sc.seed, mix)
     progress_cb = None
@@ -181,9 +183,9 @@ def simulate(
             bar.update(task, advance=1, description=f"episode {ep.episode}: {text}")
 
         with bar:
-            result = run(config, path, progress=progress_cb, registry=registry)
+            result = run(config, path, progress=progress_cb, registry=source)
     else:
-        result = run(config, path, registry=registry)
+        result = run(config, path, registry=source)
     if json_out:
         typer.echo(
             json.dumps(

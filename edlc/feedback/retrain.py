@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from edlc.errors import EdlcError
+from edlc.teachers.artifacts import teacher_from_artifact, teacher_to_artifact
+from edlc.teachers.attached import AttachedTeachers
 
 __all__ = ["RetrainError", "RetrainResult", "TrainingRun", "retrain"]
 
@@ -74,15 +76,11 @@ def _sha256(path: Path) -> str:
 
 
 def _copy(teacher: Any) -> Any:
-    from edlc.lifecycle.artifacts import teacher_from_artifact, teacher_to_artifact
-
     return teacher_from_artifact(teacher_to_artifact(teacher)[0])
 
 
 def _parent_from_run(run: Any, name: str) -> tuple[Any, str | None]:
     """The teacher ``name`` as the run started it, and its registry version if it had one."""
-    from edlc.lifecycle.attached import AttachedTeachers
-
     specs = list(run.info.config.get("teachers", []))
     attached = AttachedTeachers(run.attachments)
     for spec in specs:
@@ -183,7 +181,7 @@ def retrain(
         RetrainError: No runs, no samples for the teacher, or a teacher that does not learn.
     """
     from edlc.record import read_run
-    from edlc.teachers.samples import Samples
+    from edlc.sim.rescue.samples import Samples
 
     if not paths:
         raise RetrainError("no runs given to retrain from")

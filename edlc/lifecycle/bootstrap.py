@@ -1,9 +1,8 @@
 """Initial teacher versions: a teacher built for a scenario exactly as a run builds it.
 
 :func:`initial_teacher` draws the scenario's world and the teachers' imperfect map from the
-scenario's seed tree like :class:`edlc.experiment_loop.Simulation` does
-(``SeedSequence(seed).spawn(8)``: child 0 the world graph, child 1 the teachers' maps) and builds
-the teacher with :func:`edlc.teachers.factory.build_teacher`; :func:`init_teacher` registers it as
+scenario's seed tree (:class:`edlc.experiment.seeds.RunSeeds`) as a run does, and builds the
+teacher with :func:`edlc.teachers.factory.build_teacher`; :func:`init_teacher` registers it as
 version 1 of a name (and deploys it), so that ``simulate --teacher NAME@deployed`` has a teacher
 to load.
 """
@@ -15,8 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from edlc.experiment.config import DEFAULT_DESIGN, decision_node_ids
+from edlc.experiment.seeds import RunSeeds
 from edlc.lifecycle.registry import Registry
-from edlc.lifecycle.registry_model import (
+from edlc.lifecycle.registry.model import (
     AliasMove,
     RegistryError,
     VersionInfo,
@@ -25,15 +26,15 @@ from edlc.lifecycle.registry_model import (
 )
 from edlc.sim.graph import NavGraph
 from edlc.sim.scenario import Scenario
+from edlc.teachers.artifacts import teacher_from_artifact, write_state
 from edlc.teachers.base import Teacher
+from edlc.teachers.factory import TEACHER_KINDS, build_teacher
+from edlc.xbt.io import load
 
 __all__ = ["init_teacher", "initial_teacher", "map_metrics"]
 
 
 def _default_decisions() -> list[str]:
-    from edlc.experiment import DEFAULT_DESIGN, decision_node_ids
-    from edlc.xbt.io import load
-
     return decision_node_ids(load(DEFAULT_DESIGN))
 
 
@@ -56,13 +57,11 @@ def initial_teacher(
     Returns:
         ``(teacher, world)``: the teacher and the true world graph it was built for.
     """
-    from edlc.teachers.factory import TEACHER_KINDS, build_teacher
-
     if kind not in TEACHER_KINDS:
         raise RegistryError(f"unknown teacher kind {kind!r} (known: {', '.join(TEACHER_KINDS)})")
-    seeds = np.random.SeedSequence(scenario.world_seed_value).spawn(8)
-    world = scenario.generate_graph(np.random.default_rng(seeds[0]))
-    teacher_map = scenario.teacher_map.apply(world, np.random.default_rng(seeds[1]))
+    seeds = RunSeeds.of(scenario)
+    world = scenario.generate_graph(np.random.default_rng(seeds.world_graph))
+    teacher_map = scenario.teacher_map.apply(world, np.random.default_rng(seeds.teacher_map))
     teacher = build_teacher(
         kind,
         true_graph=world,
@@ -72,8 +71,6 @@ def initial_teacher(
         decision_ids=_default_decisions() if decision_ids is None else decision_ids,
     )
     if name is not None and name != teacher.name:
-        from edlc.lifecycle.artifacts import teacher_from_artifact, write_state
-
         state = teacher.state_dict()
         state["name"] = name
         teacher = teacher_from_artifact(write_state(state))

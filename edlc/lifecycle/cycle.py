@@ -83,10 +83,10 @@ def run_cycle(
         out_dir: Folder of the runs and the ledger.
         progress: Called after each iteration.
     """
-    from edlc.cli.retrain import retrain_runs
     from edlc.lifecycle.bootstrap import initial_teacher
     from edlc.lifecycle.registry import open_registry
-    from edlc.lifecycle.registry_model import json_safe
+    from edlc.lifecycle.registry.model import json_safe
+    from edlc.lifecycle.retrain import retrain_runs
 
     reg = open_registry(registry)
     out_dir = Path(out_dir)

@@ -99,4 +99,5 @@ def encode_log(ns: int, level: int, message: str, name: str) -> bytes:
     """
     msg = Log(level=level, message=message, name=name)  # type: ignore[arg-type]
     msg.timestamp.FromNanoseconds(ns)
-    return msg.SerializeToString(deterministic=True)
+    data: bytes = msg.SerializeToString(deterministic=True)
+    return data

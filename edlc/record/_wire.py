@@ -27,7 +27,7 @@ __all__ = ["MessageEncoder", "encode_varint", "length_delimited"]
 
 _MASK64 = (1 << 64) - 1
 
-_FIXED_DTYPES = {
+_FIXED_DTYPES: dict[int, np.dtype[Any]] = {
     FieldDescriptor.TYPE_DOUBLE: np.dtype("<f8"),
     FieldDescriptor.TYPE_FLOAT: np.dtype("<f4"),
     FieldDescriptor.TYPE_SFIXED32: np.dtype("<i4"),

@@ -70,7 +70,8 @@ def _index_within(lengths: np.ndarray) -> np.ndarray:
     """0..len-1 for every message, concatenated (the robot / element index)."""
     total = int(lengths.sum())
     starts = np.cumsum(lengths) - lengths
-    return (np.arange(total, dtype=np.int64) - np.repeat(starts, lengths)).astype(np.int32)
+    within: np.ndarray = np.arange(total, dtype=np.int64) - np.repeat(starts, lengths)
+    return within.astype(np.int32)
 
 
 def _optional_arrays(parsed: Sequence[Any], name: str, lengths: np.ndarray) -> np.ndarray | None:

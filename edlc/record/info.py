@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from edlc.record._scan import has_footer
 from edlc.record.reader import Run, read_run
+from edlc.record.scan import has_footer
 
 __all__ = ["format_summary", "run_summary"]
 

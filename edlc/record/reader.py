@@ -20,9 +20,9 @@ import pandas as pd
 from mcap.records import Message, Metadata
 
 from edlc.record import schemas as S
-from edlc.record._scan import RawRecording, scan
 from edlc.record.decode import DEFAULT_TABLE, decode_messages, decode_tables
 from edlc.record.errors import IncompleteRecordingWarning, InvalidRecordError, UnknownTopicError
+from edlc.record.scan import RawRecording, scan
 
 __all__ = ["AttachmentData", "Run", "RunInfo", "TopicInfo", "read_run"]
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import Writer
 
-from edlc.record._scan import scan
 from edlc.record.errors import RecoverError
+from edlc.record.scan import scan
 
 __all__ = ["RecoveryReport", "recover"]
 
@@ -127,10 +127,10 @@ def recover(
                                       name=a.name, media_type=a.media_type, data=a.data)
             written = []
             for msg in raw.messages:
-                cid = channel_ids.get(msg.channel_id)
-                if cid is None:
+                out_id = channel_ids.get(msg.channel_id)
+                if out_id is None:
                     continue
-                writer.add_message(cid, msg.log_time, msg.data, msg.publish_time, msg.sequence)
+                writer.add_message(out_id, msg.log_time, msg.data, msg.publish_time, msg.sequence)
                 written.append(msg.log_time)
             times = np.unique(np.asarray(written, dtype=np.int64) // raw.dt_ns)
             writer.add_metadata("edlc.recovered", {

@@ -17,6 +17,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from edlc.codes import MessageKind, RewardKind
 from edlc.record.proto.swarm_pb2 import RewardEvents, SwarmState
 from edlc.record.proto.teachers_pb2 import (
     EpisodeSummary,
@@ -96,23 +97,6 @@ OWN_SCHEMAS: dict[str, Any] = {
 """Schema name (e.g. ``edlc.SwarmState``) -> generated message class, for the own schemas."""
 
 
-class RewardKind(IntEnum):
-    """Kind of a reward event (``edlc.RewardKind``); the values are the stored codes."""
-
-    MOVE = 0
-    PICKUP = 1
-    DROPOFF = 2
-    FAILURE = 3
-
-
-class MessageKind(IntEnum):
-    """Kind of a teacher/student message (``edlc.MessageKind``)."""
-
-    PLAN_REQUEST = 0
-    PLAN = 1
-    REPORT = 2
-
-
 class XbtStatus(IntEnum):
     """Status of an XBT node in a trace (``edlc.XbtStatus``; same values as ``edlc.xbt.Status``)."""
 
@@ -164,7 +148,8 @@ def schema_name(message_class: Any) -> str:
 
 @cache
 def _fds_bytes(message_class: Any) -> bytes:
-    return build_file_descriptor_set(message_class).SerializeToString(deterministic=True)
+    data: bytes = build_file_descriptor_set(message_class).SerializeToString(deterministic=True)
+    return data
 
 
 def file_descriptor_set(message_class: Any) -> bytes:

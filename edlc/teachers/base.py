@@ -5,7 +5,9 @@ visit, and take its current :meth:`Teacher.plan`. The run loop calls :meth:`Teac
 at the start of every episode (the teacher folds the samples received so far into its model,
 recomputes its plan and epsilon) and :meth:`Teacher.end_episode` at its end.
 ``state_dict`` / ``load_state_dict`` snapshot a teacher as a flat dict of numpy arrays and
-scalars (``np.savez``-friendly) for the registry.
+scalars (``np.savez``-friendly) for the registry. A :class:`TeacherSource` (the registry, or a
+recording's attached teachers) resolves ``name@version`` specs; it is passed down to
+:func:`~edlc.teachers.factory.build_teacher`, never opened from here.
 """
 
 from __future__ import annotations
@@ -18,10 +20,10 @@ import numpy as np
 
 from edlc.errors import EdlcError
 from edlc.sim.graph import NavGraph
+from edlc.sim.rescue.samples import Samples
 from edlc.teachers.plan import Plan
-from edlc.teachers.samples import Samples
 
-__all__ = ["Teacher", "TeacherError", "UpdateStats", "scalar"]
+__all__ = ["Teacher", "TeacherError", "TeacherSource", "UpdateStats", "scalar"]
 
 
 class TeacherError(EdlcError):
@@ -119,4 +121,17 @@ class Teacher(Protocol):
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore a snapshot made by :meth:`state_dict`."""
+        ...
+
+
+@runtime_checkable
+class TeacherSource(Protocol):
+    """Where ``name@version`` teacher specs come from.
+
+    :class:`edlc.lifecycle.registry.Registry` is one, and so is
+    :class:`edlc.teachers.attached.AttachedTeachers` (a recording's own teacher artifacts).
+    """
+
+    def load_teacher(self, spec: str) -> Teacher:
+        """The teacher named by ``spec`` (``name@version`` or ``name@alias``)."""
         ...

@@ -1,17 +1,17 @@
 """Building teachers from their names on the command line or in a run's configuration.
 
-A teacher spec is a kind (``oracle``, ``dp``) or, with a registry, ``name@version`` /
-``name@alias`` (see :mod:`edlc.lifecycle.registry`). Every teacher of a run is rebuilt from its spec
+A teacher spec is a kind (``oracle``, ``dp``) or, with a :class:`~edlc.teachers.base.TeacherSource`
+(the registry of :mod:`edlc.lifecycle.registry`, or a recording's attached teachers),
+``name@version`` / ``name@alias``. Every teacher of a run is rebuilt from its spec
 and the run's seed, which is what makes a recording re-simulable.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 from edlc.sim.graph import NavGraph
-from edlc.teachers.base import TeacherError
+from edlc.teachers.base import Teacher, TeacherError, TeacherSource
 from edlc.teachers.braggart import BraggartTeacher
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
@@ -51,8 +51,8 @@ def build_teacher(
     pickup_reward: float,
     dropoff_reward: float,
     decision_ids: Sequence[str],
-    registry: Any = None,
-) -> Any:
+    source: TeacherSource | None = None,
+) -> Teacher:
     """Build the teacher named by ``spec`` for a run.
 
     Args:
@@ -62,7 +62,11 @@ def build_teacher(
         pickup_reward: Reward of a pick-up (for expected rewards).
         dropoff_reward: Reward of a drop-off.
         decision_ids: XBT node ids that take the plan's next-hop table.
-        registry: A registry to resolve ``name@ref`` specs (``None``: the default registry).
+        source: Where ``name@ref`` specs come from (a registry, or a recording's attached
+            teachers); the caller opens it.
+
+    Raises:
+        TeacherError: An unknown kind, or a ``name@ref`` spec without a ``source``.
     """
     common = {
         "pickup_reward": pickup_reward,
@@ -70,11 +74,11 @@ def build_teacher(
         "decision_ids": tuple(decision_ids),
     }
     if "@" in spec:
-        if hasattr(registry, "load_teacher"):  # a Registry, or a recording's attached teachers
-            return registry.load_teacher(spec)
-        from edlc.lifecycle.registry import open_registry  # lazy: lifecycle sits above us
-
-        return open_registry(registry).load_teacher(spec)
+        if source is None:
+            raise TeacherError(
+                f"teacher {spec!r}: NAME@VERSION needs a registry (none was given to load it from)"
+            )
+        return source.load_teacher(spec)
     if spec == "oracle":
         return OracleTeacher(true_graph, name="oracle", **common)
     if spec in SCHEDULES:

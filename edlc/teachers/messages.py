@@ -1,19 +1,15 @@
-"""Teacher/student messages of one tick, column-wise (the school writes, the recorder reads)."""
+"""Teacher/student messages of one tick, column-wise (the school writes, the recorder reads).
+
+The ``kind`` column holds :class:`edlc.codes.MessageKind` codes (re-exported here).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from edlc.codes import MessageKind
+
 __all__ = ["MessageKind", "MessageLog"]
-
-
-class MessageKind:
-    """Codes of teacher/student messages (the same as ``edlc.record.MessageKind``)."""
-
-    PLAN_REQUEST = 0
-    PLAN = 1
-    REPORT = 2
-    NAMES = ("plan_request", "plan", "report")
 
 
 @dataclass

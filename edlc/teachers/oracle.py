@@ -17,7 +17,7 @@ from edlc.sim.graph import NavGraph
 from edlc.teachers.base import TeacherError, UpdateStats, scalar
 from edlc.teachers.dp import prediction_error
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
-from edlc.teachers.samples import Samples
+from edlc.sim.rescue.samples import Samples
 
 __all__ = ["OracleTeacher"]
 

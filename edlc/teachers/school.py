@@ -41,15 +41,20 @@ home visits.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from edlc import portable_math
-from edlc.sim.swarm import GROUPS
+from edlc.sim.rescue.arrays import GROUPS
 from edlc.teachers.channel import Channel
 from edlc.teachers.messages import MessageKind, MessageLog
 from edlc.teachers.plan import Plan
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from edlc.sim.graph import NavGraph
+    from edlc.sim.rescue.arrays import SwarmArrays
+    from edlc.sim.rescue.samples import Samples
 
 __all__ = ["TRUST_RANGE", "MessageKind", "MessageLog", "PlanBook", "School"]
 
@@ -99,8 +104,17 @@ class PlanBook:
         return remap
 
 
+class _Students(Protocol):
+    """What :meth:`School.begin_episode` reads of the swarm: its arrays (``plan`` slots)."""
+
+    @property
+    def arrays(self) -> SwarmArrays:
+        """The robots' arrays."""
+        ...
+
+
 class School:
-    """The teachers at home for one swarm.
+    """The teachers at home for one swarm (the :class:`~edlc.sim.rescue.home.Home` of its robots).
 
     Args:
         teachers: The teachers (order = teacher index).
@@ -159,7 +173,7 @@ class School:
         self.handed.clear()
         self._rng.random(out=self._u)
 
-    def begin_episode(self, episode: int, swarm: Any) -> None:
+    def begin_episode(self, episode: int, swarm: _Students) -> None:
         """Let every teacher update (fold samples, recompute), then publish the new plans."""
         for teacher in self.teachers:
             teacher.begin_episode(episode)
@@ -182,6 +196,10 @@ class School:
         """The current exploration rate of each robot's teacher (0 without one)."""
         return self.live_epsilon[teacher]
 
+    def epsilon_one(self, teacher: int) -> float:
+        """The current exploration rate of one teacher index (0 for -1: no teacher)."""
+        return float(self.live_epsilon[teacher])
+
     def next_hop(self, plan: np.ndarray, target: np.ndarray, node: np.ndarray) -> np.ndarray:
         """Next hop of each robot's plan toward its target (-1 without plan or target)."""
         valid = (plan >= 0) & (target >= 0)
@@ -191,6 +209,18 @@ class School:
         out[valid] = self.book.tables[plan[valid], target[valid], node[valid]]
         return out
 
+    def next_hop_one(self, plan: int, target: int, node: int) -> int:
+        """Next hop of one plan slot toward a target (-1 without plan or target)."""
+        if plan < 0 or target < 0:
+            return -1
+        return int(self.book.tables[plan, target, node])
+
+    def cost_to_target_one(self, plan: int, target: int, node: int) -> float:
+        """The plan's cost from ``node`` to a target (``inf`` without plan, target or path)."""
+        if plan < 0 or target < 0:
+            return float("inf")
+        return float(self.book.costs[plan, target, node])
+
     def cost_to_target(self, plan: np.ndarray, target: np.ndarray, node: np.ndarray) -> np.ndarray:
         """The plans' cost from ``node`` to the target (``inf`` without plan, target or path)."""
         valid = (plan >= 0) & (target >= 0)
@@ -198,12 +228,26 @@ class School:
         out[valid] = self.book.costs[plan[valid], target[valid], node[valid]]
         return out
 
-    def visit(self, swarm: Any, robots: np.ndarray) -> None:
-        """Robots at home: report samples to their teachers, then choose and take plans."""
-        samples, owner = swarm.samples.take(robots)
+    def visit(
+        self,
+        robots: np.ndarray,
+        samples: Samples,
+        owner: np.ndarray,
+        arrays: SwarmArrays,
+        graph: NavGraph,
+    ) -> None:
+        """Robots at home: report samples to their teachers, then choose and take plans.
+
+        Args:
+            robots: Index array of the visiting robots.
+            samples: Their samples since the last visit (robot by robot, in time order).
+            owner: The teacher whose decision each sample followed.
+            arrays: The swarm's arrays (``plan`` and ``teacher`` are updated).
+            graph: The true graph (the channel's repair of a partial table uses it).
+        """
         counts: dict[tuple[int, int], int] = {}
         if len(samples):
-            self._note_followed(swarm.arrays, samples.robot, owner)
+            self._note_followed(arrays, samples.robot, owner)
             for t, teacher in enumerate(self.teachers):
                 mine = np.ones(len(samples), bool) if self.report_all else owner == t
                 if mine.any():
@@ -218,9 +262,9 @@ class School:
             for t in range(len(self.teachers)):
                 if counts.get((r, t)):
                     self.messages.add(MessageKind.REPORT, r, t, samples=counts[(r, t)])
-            self._choose_and_offer(swarm, r)
+            self._choose_and_offer(arrays, graph, r)
 
-    def _note_followed(self, arrays: Any, robot: np.ndarray, owner: np.ndarray) -> None:
+    def _note_followed(self, arrays: SwarmArrays, robot: np.ndarray, owner: np.ndarray) -> None:
         """Remember whose decisions the samples followed, with that teacher's promises.
 
         Called before the students take new plans: the trust update at a delivery (which comes
@@ -242,7 +286,7 @@ class School:
         cdf = np.cumsum(weights)
         return int(min(np.searchsorted(cdf, u * cdf[-1], side="right"), len(cdf) - 1))
 
-    def _choose_and_offer(self, swarm: Any, r: int) -> None:
+    def _choose_and_offer(self, arrays: SwarmArrays, graph: NavGraph, r: int) -> None:
         groups = range(GROUPS)
         if self.crossover:
             picks = {g: self._pick(r, float(self._u[1 + g, r])) for g in groups}
@@ -251,13 +295,14 @@ class School:
             picks = dict.fromkeys(groups, t)
         by_teacher: dict[int, list[int]] = {}
         for g, t in picks.items():
-            if self.source[r, g] != self.current[t] or swarm.arrays.teacher[r, g] != t:
+            if self.source[r, g] != self.current[t] or arrays.teacher[r, g] != t:
                 by_teacher.setdefault(t, []).append(g)
         for t, wanted in by_teacher.items():
-            self._offer(swarm, r, t, wanted)
+            self._offer(arrays, graph, r, t, wanted)
 
-    def _offer(self, swarm: Any, r: int, t: int, groups: list[int]) -> None:
-        arrays = swarm.arrays
+    def _offer(
+        self, arrays: SwarmArrays, graph: NavGraph, r: int, t: int, groups: list[int]
+    ) -> None:
         slot = int(self.current[t])
         plan = self.book.plans[slot]
         node = ",".join(self.group_nodes[g] for g in groups)
@@ -274,7 +319,7 @@ class School:
                 held = [int(arrays.plan[r, g]) for g in groups]
                 previous = _previous_rows(self.book, held, groups, plan.next_hop.shape)
                 received, corrupted, dropped = self.channel.transmit(
-                    plan.next_hop[rows], previous, swarm.world.graph, self._rng
+                    plan.next_hop[rows], previous, graph, self._rng
                 )
                 table = plan.next_hop.copy()
                 table[rows] = received
@@ -296,9 +341,8 @@ class School:
             node=node,
         )
 
-    def delivered(self, swarm: Any, robots: np.ndarray) -> None:
+    def delivered(self, robots: np.ndarray, arrays: SwarmArrays) -> None:
         """Deliveries at home: update trust in the teachers the students followed, reset tallies."""
-        arrays = swarm.arrays
         lo, hi = TRUST_RANGE
         for r in robots.tolist():
             reward, damage = float(arrays.delivered[r]), float(arrays.damage[r])

@@ -2,20 +2,22 @@
 
 * Trees are immutable data (:mod:`edlc.xbt.nodes`); leaves are registered functions
   (:mod:`edlc.xbt.leaves`).
-* :class:`Interpreter` is the per-agent reference engine; :class:`BatchedEvaluator` ticks all
-  agents at once with the same results; :func:`make_evaluator` picks one by swarm size.
+* :class:`Interpreter` (:mod:`edlc.xbt.reference`) is the per-agent reference engine, the
+  specification; :class:`BatchedEvaluator` (:mod:`edlc.xbt.batched`) ticks all agents at once
+  with the same results; :func:`make_evaluator` (:mod:`edlc.xbt.engines`) picks one by swarm size.
 * Semantics (memory, resets, q_choice learning, plan ranking, randomness):
   ``docs/xbt-semantics.md``.
 """
 
 from edlc.xbt.batched import BatchedEvaluator, QTable
+from edlc.xbt.engines import AUTO_THRESHOLD, Engine, EngineMode, ReferenceSwarm, make_evaluator
 from edlc.xbt.errors import TreeFileError, UnknownLeafError, XbtError
-from edlc.xbt.interpreter import AgentMemory, Interpreter
 from edlc.xbt.leaves import LEAF_KINDS, LeafKind, LeafRegistry, LeafSpec
 from edlc.xbt.nodes import (
     Action,
     Choice,
     Condition,
+    Decorator,
     ExternalChoice,
     Negate,
     Node,
@@ -34,8 +36,8 @@ from edlc.xbt.nodes import (
     iter_nodes,
     node_ids,
 )
+from edlc.xbt.reference import AgentMemory, Interpreter
 from edlc.xbt.state import BatchedContext, DictState, State
-from edlc.xbt.swarm import AUTO_THRESHOLD, ReferenceSwarm, SwarmTicker, make_evaluator
 from edlc.xbt.trace import BatchTracer, ListTracer, Tracer, TraceRecord
 
 __all__ = [
@@ -48,7 +50,10 @@ __all__ = [
     "BatchedEvaluator",
     "Choice",
     "Condition",
+    "Decorator",
     "DictState",
+    "Engine",
+    "EngineMode",
     "ExternalChoice",
     "Interpreter",
     "LeafKind",
@@ -69,7 +74,6 @@ __all__ = [
     "State",
     "Status",
     "SuppressFailure",
-    "SwarmTicker",
     "Timeout",
     "TraceRecord",
     "Tracer",

@@ -1,6 +1,6 @@
 """Internal: a tree flattened to pre-order arrays, validated, with its leaves resolved.
 
-Both engines (:mod:`edlc.xbt.interpreter` and :mod:`edlc.xbt.batched`) start from an
+Both engines (:mod:`edlc.xbt.reference` and :mod:`edlc.xbt.batched`) start from an
 :class:`IndexedTree`: node ``i`` is the ``i``-th node in depth-first pre-order, so a node's subtree
 is the contiguous index range ``[i, end[i])`` — resetting (halting) a subtree is a slice.
 """
@@ -75,8 +75,7 @@ def _check_node(node_id: str, node: Node) -> None:
         raise XbtError(
             f"node {node_id}: parallel policy must be 'all' or 'any', got {node.policy!r}"
         )
-    template = isinstance(node, ExternalChoice | QChoice)
-    if template and not isinstance(node.child, Action | Condition):  # type: ignore[union-attr]
+    if isinstance(node, ExternalChoice | QChoice) and not isinstance(node.child, Action | Condition):
         raise XbtError(
             f"node {node_id}: the child of a {node.kind} must be an action or condition leaf, "
             f"got {node.child.kind}"

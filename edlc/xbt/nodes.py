@@ -22,6 +22,7 @@ __all__ = [
     "Action",
     "Choice",
     "Condition",
+    "Decorator",
     "ExternalChoice",
     "Negate",
     "Node",
@@ -153,8 +154,45 @@ class Parallel(Node):
         return self.nodes
 
 
+# ------------------------------------------------------------------------------------ one child
 @dataclass(frozen=True)
-class ExternalChoice(Node):
+class Decorator(Node):
+    """Base of the nodes with exactly one child: the decorators and the external choices.
+
+    Subclasses state only what they add. A field that comes before ``child`` in a subclass's
+    constructor (``When("ready", child)``) is declared on a small base listed *after*
+    :class:`Decorator` (:class:`_Guarded`, :class:`_Generated`): dataclasses collect fields in
+    reverse MRO order, so the field order, the constructors, the file format and node ids are those
+    of nodes declaring every field themselves.
+
+    Attributes:
+        child: The decorated node (of an external choice: its template leaf).
+    """
+
+    child: Node
+
+    @property
+    def children(self) -> tuple[Node, ...]:
+        """``(child,)``: the node's one child."""
+        return (self.child,)
+
+
+@dataclass(frozen=True)
+class _Guarded(Node):
+    """The ``condition`` of :class:`When` and :class:`Until` (before ``child``)."""
+
+    condition: str
+
+
+@dataclass(frozen=True)
+class _Generated(Node):
+    """The ``generate`` of :class:`ExternalChoice` and :class:`QChoice` (before ``child``)."""
+
+    generate: str
+
+
+@dataclass(frozen=True)
+class ExternalChoice(Decorator, _Generated):
     """A choice whose children are generated from the state whenever it is ticked while not running.
 
     Attributes:
@@ -165,16 +203,10 @@ class ExternalChoice(Node):
     """
 
     kind: ClassVar[str] = "external_choice"
-    generate: str
-    child: Node
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class QChoice(Node):
+class QChoice(Decorator, _Generated):
     """RL(Q): an external choice that orders candidates by Q estimates and learns from rewards.
 
     Attributes:
@@ -188,16 +220,10 @@ class QChoice(Node):
     """
 
     kind: ClassVar[str] = "q_choice"
-    generate: str
-    child: Node
     key: str
     epsilon: float = 0.1
     alpha: float = 0.5
     initial: float = 0.0
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
@@ -218,35 +244,24 @@ class Plan(Node):
 
 # ------------------------------------------------------------------------------------ decorators
 @dataclass(frozen=True)
-class Negate(Node):
+class Negate(Decorator):
     """SUCCEEDED <-> FAILED; RUNNING passes through; reward passes through."""
 
     kind: ClassVar[str] = "negate"
-    child: Node
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class When(Node):
+class When(Decorator, _Guarded):
     """Guard: ticks the child only while ``condition`` holds (checked every tick), else FAILED.
 
     If the condition stops holding while the child is RUNNING, the child is halted (reset).
     """
 
     kind: ClassVar[str] = "when"
-    condition: str
-    child: Node
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class Until(Node):
+class Until(Decorator, _Guarded):
     """Loop: ticks the child and restarts it after each success until ``condition`` holds.
 
     Returns RUNNING after a success while the condition is false, SUCCEEDED after a success once it
@@ -255,72 +270,46 @@ class Until(Node):
     """
 
     kind: ClassVar[str] = "until"
-    condition: str
-    child: Node
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class SuppressFailure(Node):
+class SuppressFailure(Decorator):
     """FAILED becomes SUCCEEDED; other statuses and the reward pass through."""
 
     kind: ClassVar[str] = "suppress_failure"
-    child: Node
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class Repeat(Node):
+class Repeat(Decorator):
     """Runs the child to success ``times`` times (one run may span ticks); FAILED if it fails.
 
     Returns RUNNING after each success but the last; the child restarts on the next tick.
     """
 
     kind: ClassVar[str] = "repeat"
-    child: Node
     times: int
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class Retry(Node):
+class Retry(Decorator):
     """Restarts a failing child up to ``times`` attempts in all; FAILED when the last attempt fails.
 
     Returns RUNNING after each failure but the last; the child restarts on the next tick.
     """
 
     kind: ClassVar[str] = "retry"
-    child: Node
     times: int
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 @dataclass(frozen=True)
-class Timeout(Node):
+class Timeout(Decorator):
     """FAILED (and the child halted) if the child is still RUNNING after ``ticks`` ticks of one run.
 
     The ticks of a run are counted including the current one, so ``ticks=1`` allows one tick.
     """
 
     kind: ClassVar[str] = "timeout"
-    child: Node
     ticks: int
-
-    @property
-    def children(self) -> tuple[Node, ...]:  # noqa: D102
-        return (self.child,)
 
 
 def iter_nodes(root: Node, root_id: str | None = None) -> Iterator[tuple[str, Node]]:

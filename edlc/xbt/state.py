@@ -8,7 +8,7 @@ Every effect a leaf has on the world goes through the state it is handed (seed p
 * :class:`BatchedContext` — what the batched evaluator threads through one tick of many agents.
   Batched leaves receive it with an index array of agents. It must offer
   :meth:`~BatchedContext.agent` (a per-agent :class:`State` view, used for leaves that only have a
-  reference form and by the per-agent path of :class:`~edlc.xbt.swarm.SwarmTicker`) and
+  reference form and by the per-agent path of :class:`~edlc.xbt.engines.ReferenceSwarm`) and
   :meth:`~BatchedContext.virtual`.
 
 For the two engines to agree (the differential guarantee), a world must make

@@ -73,10 +73,10 @@ class _ExpandBatches:
 
 def as_batch_tracer(tracer: Tracer | BatchTracer) -> BatchTracer:
     """Return ``tracer`` if it handles batches, else an adapter expanding them per visit."""
-    if hasattr(tracer, "record_batch"):
-        return tracer  # type: ignore[return-value]
-    if hasattr(tracer, "record"):
-        return _ExpandBatches(tracer)  # type: ignore[arg-type]
+    if isinstance(tracer, BatchTracer):
+        return tracer
+    if isinstance(tracer, Tracer):
+        return _ExpandBatches(tracer)
     raise TypeError(f"not a tracer (needs record or record_batch): {type(tracer).__name__}")
 
 

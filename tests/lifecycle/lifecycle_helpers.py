@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from edlc.sim.graph import NavGraph
-from edlc.sim.presets import preset
+from edlc.sim.rescue.samples import Samples
+from edlc.sim.scenario.presets import preset
 from edlc.teachers.dp import DPTeacher
 from edlc.teachers.oracle import OracleTeacher
-from edlc.teachers.samples import Samples
 
 HERE = Path(__file__).parent
 

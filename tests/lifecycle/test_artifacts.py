@@ -22,7 +22,7 @@ from lifecycle_helpers import (
     world_and_map,
 )
 
-from edlc.lifecycle.artifacts import (
+from edlc.teachers.artifacts import (
     ArtifactError,
     coerce_artifact,
     read_state,
@@ -95,7 +95,7 @@ def test_same_bytes_in_another_process():
     code = (
         f"import sys; sys.path.insert(0, {str(HERE)!r})\n"
         "from lifecycle_helpers import dp_teacher\n"
-        "from edlc.lifecycle.artifacts import teacher_to_artifact\n"
+        "from edlc.teachers.artifacts import teacher_to_artifact\n"
         "sys.stdout.buffer.write(teacher_to_artifact(dp_teacher(2, episodes=1, pending=3))[0])\n"
     )
     there = subprocess.run([sys.executable, "-c", code], capture_output=True, check=True).stdout

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from edlc.cli.app import app
 from edlc.lifecycle.registry import Registry
-from edlc.lifecycle.registry_model import RunRef
+from edlc.lifecycle.registry.model import RunRef
 
 
 @pytest.fixture
@@ -58,7 +58,7 @@ def test_init_teacher_then_list_show_and_load(root):
     assert shown["aliases"] == []
     # the registered teacher is the one a run of that scenario starts with
     from edlc.lifecycle.bootstrap import initial_teacher
-    from edlc.sim.presets import preset
+    from edlc.sim.scenario.presets import preset
 
     built, _ = initial_teacher("dp", preset("small"), name="dp")
     assert Registry(root).load_teacher("dp@deployed").plan().digest() == built.plan().digest()
@@ -148,7 +148,7 @@ def test_registry_location_from_the_environment(tmp_path):
 
 def test_init_teacher_version_runs_exactly_like_the_builtin_teacher(root):
     experiment = pytest.importorskip("edlc.experiment")
-    from edlc.sim.presets import preset
+    from edlc.sim.scenario.presets import preset
 
     assert edlc(root, "registry", "init-teacher", "dp", "-k", "dp", "-s", "small").exit_code == 0
     sc = preset("small").with_overrides({"episodes": 2})

@@ -12,9 +12,8 @@ from hypothesis import strategies as st
 from lifecycle_helpers import dp_teacher, oracle_teacher, sha
 
 from edlc.errors import EdlcError
-from edlc.lifecycle.artifacts import teacher_to_artifact
 from edlc.lifecycle.registry import Registry, open_registry, registry_root
-from edlc.lifecycle.registry_model import (
+from edlc.lifecycle.registry.model import (
     ImmutableVersionError,
     RegistryCorruptError,
     RegistryError,
@@ -27,7 +26,8 @@ from edlc.lifecycle.registry_model import (
     json_safe,
     parse_spec,
 )
-from edlc.lifecycle.registry_store import make_temp_dir, publish_dir
+from edlc.lifecycle.registry.store import make_temp_dir, publish_dir
+from edlc.teachers.artifacts import teacher_to_artifact
 
 
 @pytest.fixture

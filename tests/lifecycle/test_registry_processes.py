@@ -12,8 +12,8 @@ import pytest
 from lifecycle_helpers import dp_teacher, python
 
 from edlc.lifecycle.registry import Registry
-from edlc.lifecycle.registry_model import RegistryLockedError
-from edlc.lifecycle.registry_store import PAUSE_ENV, TEMP_PREFIX
+from edlc.lifecycle.registry.model import RegistryLockedError
+from edlc.lifecycle.registry.store import PAUSE_ENV, TEMP_PREFIX
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -116,7 +116,7 @@ def _kill(child) -> None:
 
 BIG = """
     import numpy as np
-    from edlc.lifecycle.artifacts import write_state
+    from edlc.teachers.artifacts import write_state
     from edlc.lifecycle.registry import Registry
     from lifecycle_helpers import dp_teacher
     state = dp_teacher(5).state_dict()

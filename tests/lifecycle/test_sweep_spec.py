@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from edlc.experiment import RunConfig
 from edlc.lifecycle.sweep import SweepError, load_sweep
-from edlc.lifecycle.sweep_spec import point_name
+from edlc.lifecycle.sweep.spec import point_name
 from edlc.sim.scenario import ScenarioError, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]

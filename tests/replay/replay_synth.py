@@ -16,14 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from edlc.codes import Activity, names
 from edlc.record import Recorder
 
 DT_NS = 500_000_000  # 0.5 s per tick
 TEACHERS = ("dp", "oracle")
 HOME, SITES = 0, (7, 8)
 NODE_IDS = ("root", "root/0/home_visit", "root/1/pick_up", "root/2/move_home", "root/3/move")
-IDLE, AT_HOME, RESCUE, RETURN, EXPLORE = range(5)
-ACTIVITY_NAMES_SYNTH = ("idle", "home", "rescue", "return", "explore")  # codes 0..4
+IDLE, AT_HOME, RESCUE, RETURN, EXPLORE = Activity  # codes 0..4
+ACTIVITY_NAMES_SYNTH = names(Activity)
 DAMAGED = ((1, 4), (4, 5))  # undirected edges removed by the damage
 
 

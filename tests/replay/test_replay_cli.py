@@ -11,7 +11,6 @@ from replay_synth import SynthRun
 from typer.testing import CliRunner
 
 from edlc.cli.app import app
-from edlc.cli.replay import verify_hook
 from edlc.record import read_run
 
 runner = CliRunner()
@@ -136,20 +135,8 @@ def test_verify_cannot_be_combined(synth: SynthRun) -> None:
     assert r.exit_code == 2
 
 
-def test_verify_without_the_hook(synth: SynthRun, monkeypatch: pytest.MonkeyPatch) -> None:
-    # Make both hook modules unimportable (as before they existed).
-    for name in ("edlc.experiment_verify", "edlc.record.verify"):
-        monkeypatch.setitem(sys.modules, name, None)
-    assert verify_hook() is None
-    r = runner.invoke(app, ["replay", str(synth.path), "--verify"])
-    assert r.exit_code == 1
-    assert r.stderr == "error: --verify is not available yet\n"
-
-
-def test_verify_with_the_hook_reports_in_one_line(synth: SynthRun) -> None:
-    if verify_hook() is None:
-        pytest.skip("no verify_run hook in this tree yet")
-    # The synthetic run has no re-simulatable config: the hook must fail, in one line.
+def test_verify_of_a_run_without_config_fails_in_one_line(synth: SynthRun) -> None:
+    # The synthetic run has no re-simulatable config: verification must fail, in one line.
     r = runner.invoke(app, ["replay", str(synth.path), "--verify"])
     assert r.exit_code == 1
     assert "Traceback" not in r.output

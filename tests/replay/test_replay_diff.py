@@ -15,8 +15,8 @@ from typer.testing import CliRunner
 
 from edlc.cli.app import app
 from edlc.record import read_run
-from edlc.record.diff import diff_runs
 from edlc.record.schemas import RewardEvents
+from edlc.replay.diff import diff_runs
 
 runner = CliRunner()
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from replay_synth import ACTIVITY_NAMES_SYNTH, SynthRun
 
 from edlc.record import read_run
-from edlc.record.playback import (
+from edlc.replay.playback import (
     ACTIVITY_NAMES,
     PlaybackError,
     Selection,

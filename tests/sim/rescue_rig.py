@@ -11,15 +11,15 @@ from dataclasses import dataclass
 import numpy as np
 from hypothesis import strategies as st
 
-from edlc.experiment import DEFAULT_DESIGN, decision_node_ids
+from edlc.experiment.config import DEFAULT_DESIGN, decision_node_ids
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue import RescueSwarm, leaf_registry
-from edlc.sim.world import GraphWorld
+from edlc.sim.worlds.graph import GraphWorld
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.school import School
 from edlc.xbt.io import load
-from edlc.xbt.swarm import make_evaluator
+from edlc.xbt.engines import make_evaluator
 
 DESIGN = load(DEFAULT_DESIGN)
 DECISIONS = tuple(decision_node_ids(DESIGN))

@@ -14,9 +14,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rescue_rig import ENGINES, Rig, binomial_band, make_teacher, worlds
 
+from edlc.codes import RewardKind
 from edlc.experiment import RunConfig
-from edlc.experiment_loop import Simulation
-from edlc.sim.rescue import RewardKind
+from edlc.experiment.loop import Simulation
 from edlc.sim.scenario import load_scenario
 
 engines = pytest.mark.parametrize("engine", ENGINES)

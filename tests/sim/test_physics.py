@@ -9,10 +9,11 @@ from hypothesis import strategies as st
 
 from edlc.errors import EdlcError
 from edlc.sim.graph import NavGraph
-from edlc.sim.physics import PhysicsParams, PhysicsTerrain, PhysicsWorld
-from edlc.sim.rescue import RescueSwarm, RewardKind
+from edlc.sim.worlds.physics import PhysicsParams, PhysicsTerrain, PhysicsWorld
+from edlc.codes import RewardKind
+from edlc.sim.rescue import RescueSwarm
 from edlc.sim.scenario import Scenario, ScenarioError, load_scenario
-from edlc.sim.world import GraphWorld
+from edlc.sim.worlds.graph import GraphWorld
 from edlc.xbt.nodes import Status
 
 RUN, OK, FAIL = int(Status.RUNNING), int(Status.SUCCEEDED), int(Status.FAILED)

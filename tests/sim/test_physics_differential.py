@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from edlc.experiment import RunConfig
-from edlc.experiment_loop import Simulation
+from edlc.experiment.loop import Simulation
 from edlc.sim.scenario import load_scenario
 
 EXACT_MAP = {"teacher_map.missing": 0.0, "teacher_map.extra": 0.0}

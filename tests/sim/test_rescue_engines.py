@@ -17,7 +17,7 @@ from rescue_rig import Rig, make_teacher, worlds
 from edlc.experiment import RunConfig, run
 from edlc.record import read_run
 from edlc.sim.scenario import load_scenario
-from edlc.teachers.samples import Samples
+from edlc.sim.rescue.samples import Samples
 
 
 def snapshot(rig: Rig, step) -> dict:

@@ -24,8 +24,8 @@ from rescue_rig import (
 )
 
 from edlc.sim.graph import NavGraph
-from edlc.sim.rescue import RewardKind
-from edlc.sim.swarm import Activity
+from edlc.codes import RewardKind
+from edlc.codes import Activity
 from edlc.teachers.school import MessageKind
 from edlc.xbt.nodes import Status
 

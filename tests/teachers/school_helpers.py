@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from edlc.experiment import DEFAULT_DESIGN, decision_node_ids
+from edlc.experiment.config import DEFAULT_DESIGN, decision_node_ids
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue import RescueSwarm
-from edlc.sim.world import GraphWorld
+from edlc.sim.worlds.graph import GraphWorld
 from edlc.teachers.school import School
 from edlc.xbt.io import load
 
@@ -64,6 +64,7 @@ def arrive_home(swarm, sch, robots, tick: int, *, deliver: bool = True) -> None:
     """What the rescue XBT does for robots arriving home: home_visit, then drop_off."""
     robots = np.asarray(robots, dtype=np.int64)
     sch.begin_tick(tick)
-    sch.visit(swarm, robots)
+    samples, owner = swarm.samples.take(robots)
+    sch.visit(robots, samples, owner, swarm.arrays, swarm.world.graph)
     if deliver:
-        sch.delivered(swarm, robots)
+        sch.delivered(robots, swarm.arrays)

@@ -11,7 +11,7 @@ import pytest
 from school_helpers import GROUP_NODES
 
 from edlc.experiment import RunConfig, run
-from edlc.experiment_loop import Simulation
+from edlc.experiment.loop import Simulation
 from edlc.record import read_run
 from edlc.sim.scenario import load_scenario
 
@@ -30,9 +30,9 @@ def play_watching(cfg: RunConfig):
     seen: list[np.ndarray] = []
     visit = school.visit
 
-    def watched(swarm, robots):
-        visit(swarm, robots)
-        seen.append(swarm.arrays.teacher.copy())
+    def watched(robots, samples, owner, arrays, graph):
+        visit(robots, samples, owner, arrays, graph)
+        seen.append(arrays.teacher.copy())
 
     school.visit = watched  # the real visit, observed
     sim.play(None, None)

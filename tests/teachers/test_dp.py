@@ -14,7 +14,7 @@ from edlc.teachers.base import Teacher, TeacherError
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import compare_plans
-from edlc.teachers.samples import Samples
+from edlc.sim.rescue.samples import Samples
 
 INF = math.inf
 

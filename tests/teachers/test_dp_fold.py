@@ -10,7 +10,7 @@ from teacher_helpers import small_graphs
 
 from edlc.sim.graph import NavGraph
 from edlc.teachers.dp import fold_samples, prediction_error
-from edlc.teachers.samples import Samples, SamplesError
+from edlc.sim.rescue.samples import Samples, SamplesError
 
 
 def reference_fold(graph, occ, rows, w_init=1.0):

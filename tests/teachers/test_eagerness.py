@@ -16,7 +16,7 @@ from edlc.record import read_run
 from edlc.sim.scenario import load_scenario
 from edlc.teachers.dp import DPTeacher
 from edlc.teachers.factory import SCHEDULES
-from edlc.teachers.samples import Samples
+from edlc.sim.rescue.samples import Samples
 
 CAP, FLOOR = SCHEDULES["dp"].cap, SCHEDULES["dp"].floor
 

@@ -10,7 +10,7 @@ from edlc.teachers.base import Teacher, TeacherError
 from edlc.teachers.dp import DPTeacher
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import compare_plans, compute_plan
-from edlc.teachers.samples import Samples
+from edlc.sim.rescue.samples import Samples
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,6 @@ from edlc.xbt import (
     QChoice,
     Sequence,
     Status,
-    SwarmTicker,
     TraceRecord,
     XbtError,
     make_evaluator,
@@ -186,7 +185,7 @@ def test_auto_mode_picks_by_size_and_leaf_forms():
         batched_only.add("action", name, batched=lambda ctx, ag: None)
     assert make_evaluator(tree, batched_only, 2).mode == "batched"
     with pytest.raises(XbtError, match="mode"):
-        SwarmTicker(tree, registry_for(roles), 2, mode="fast")
+        make_evaluator(tree, registry_for(roles), 2, mode="fast")
 
 
 def test_construction_errors():

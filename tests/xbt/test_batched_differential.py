@@ -14,8 +14,8 @@ from xbt_engine_trees import engine_trees
 from xbt_scripted import ScriptWorld, leaf_roles, registry_for
 
 from edlc.xbt.batched import BatchedEvaluator
+from edlc.xbt.engines import ReferenceSwarm, make_evaluator
 from edlc.xbt.nodes import QChoice
-from edlc.xbt.swarm import ReferenceSwarm, SwarmTicker
 from edlc.xbt.trace import ListTracer
 
 
@@ -78,7 +78,7 @@ def test_auto_ticker_paths_agree(tree, n, seed):
     out = []
     for mode in ("reference", "batched"):
         world = ScriptWorld.random(roles, n, seed)
-        ticker = SwarmTicker(tree, registry, n, np.random.default_rng(seed), mode=mode)
+        ticker = make_evaluator(tree, registry, n, np.random.default_rng(seed), mode=mode)
         assert ticker.mode == mode
         out.append([tuple(a.copy() for a in ticker.tick(world)) for _ in range(4)])
     for (s1, r1), (s2, r2) in zip(*out, strict=True):

@@ -137,7 +137,7 @@ def test_q_choice_orders_by_q_and_learns_from_each_candidates_whole_run():
 def test_q_choice_q_values_after_the_table_above():
     from xbt_scripted import ScriptWorld, leaf_roles, registry_for
 
-    from edlc.xbt.interpreter import Interpreter
+    from edlc.xbt.reference import Interpreter
 
     tree = QChoice("gen", Action("go"), "key", epsilon=0.0, alpha=0.5, initial=0.0)
     scripts = {"gen": [[0, 1]] * 3, "go": [(F, -2.0), 4.0, (R, 1.0), 3.0, (F, -6.0), 2.0]}

@@ -13,7 +13,17 @@ from xbt_tree_strategies import nodes, trees
 
 from edlc.xbt import nodes as node_module
 from edlc.xbt.io import NODE_TYPES, Tree, digest, dump, load, loads, save
-from edlc.xbt.nodes import Action, Choice, ExternalChoice, Node, QChoice, Sequence, When, node_ids
+from edlc.xbt.nodes import (
+    Action,
+    Choice,
+    Decorator,
+    ExternalChoice,
+    Node,
+    QChoice,
+    Sequence,
+    When,
+    node_ids,
+)
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets" / "xbt"
 CANONICAL = ["rescue.json", "rescue.toml", "rescue-q.json"]
@@ -112,7 +122,10 @@ def test_schema_covers_every_node_class_and_field() -> None:
     classes = {
         obj
         for obj in vars(node_module).values()
-        if isinstance(obj, type) and issubclass(obj, Node) and obj is not Node
+        if isinstance(obj, type)
+        and issubclass(obj, Node)
+        and obj not in (Node, Decorator)
+        and not obj.__name__.startswith("_")  # field bases of the decorators
     }
     assert {spec.cls for spec in NODE_TYPES.values()} == classes
     for kind, spec in NODE_TYPES.items():

@@ -298,7 +298,7 @@ def run_both(
     (``n_batched`` agents with the same scripts; 1 when ``seed`` is given); assert they agree;
     return the reference ``(status, reward)`` per tick and the reference world."""
     from edlc.xbt.batched import BatchedEvaluator
-    from edlc.xbt.interpreter import Interpreter
+    from edlc.xbt.reference import Interpreter
 
     roles = leaf_roles(tree)
     registry = registry_for(roles)

@@ -3,22 +3,20 @@
 The canonical form is what :func:`dump` writes: a :class:`~edlc.xbt.io.schema.Tree` as a document
 ``{"xbt": 1, "name": ..., "description": ..., "root": {...}}`` (a bare :class:`~edlc.xbt.nodes.Node`
 as a node object), keys in schema order, every field written (defaults included), JSON indented by
-2 spaces, TOML with one ``[table]`` / ``[[array of tables]]`` per node. ``dump(load(x)) == x`` for
-canonical files and ``load(dump(t)) == t`` for every valid tree.
-
-TOML is written here (it has no writer in the standard library); the subset needed is small:
-strings, integers, floats, nested tables and arrays of tables.
+2 spaces, TOML as ``tomli_w`` writes it (a node is a ``[table]`` or an ``[[array of tables]]``
+entry; a list of children that each fit on one line is an array of inline tables).
+``dump(load(x)) == x`` for canonical files and ``load(dump(t)) == t`` for every valid tree.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
-import re
 from pathlib import Path
 from typing import Any
+
+import tomli_w
 
 from edlc.xbt.io.loader import Format, format_of
 from edlc.xbt.io.schema import FORMAT_VERSION, NODE_TYPES, Tree
@@ -81,7 +79,7 @@ def dump(tree: Tree | Node, fmt: Format = "json") -> str:
     if fmt == "json":
         return json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     if fmt == "toml":
-        return _toml_document(data)
+        return tomli_w.dumps(data)
     raise ValueError(f"unknown tree format {fmt!r} (use 'json' or 'toml')")
 
 
@@ -99,77 +97,3 @@ def digest(tree: Tree | Node) -> str:
     root = tree.root if isinstance(tree, Tree) else tree
     text = json.dumps(_node_data(root), separators=(",", ":"), ensure_ascii=False, allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-# ------------------------------------------------------------------------------------ TOML
-_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
-_ESCAPES = {
-    '"': '\\"',
-    "\\": "\\\\",
-    "\b": "\\b",
-    "\t": "\\t",
-    "\n": "\\n",
-    "\f": "\\f",
-    "\r": "\\r",
-}
-
-
-def _toml_string(text: str) -> str:
-    out = []
-    for char in text:
-        if char in _ESCAPES:
-            out.append(_ESCAPES[char])
-        elif ord(char) < 0x20 or ord(char) == 0x7F:
-            out.append(f"\\u{ord(char):04X}")
-        else:
-            out.append(char)
-    return '"' + "".join(out) + '"'
-
-
-def _toml_key(key: str) -> str:
-    return key if _BARE_KEY.match(key) else _toml_string(key)
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return _toml_string(value)
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, list) and not value:
-        return "[]"
-    raise TypeError(f"cannot write {type(value).__name__} as a TOML scalar")
-
-
-def _is_table_array(value: Any) -> bool:
-    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
-
-
-def _toml_document(data: dict[str, Any]) -> str:
-    lines: list[str] = []
-    _toml_table(lines, data, [], array=False)
-    return "\n".join(lines) + "\n"
-
-
-def _toml_table(lines: list[str], table: dict[str, Any], path: list[str], array: bool) -> None:
-    if path:
-        if lines:
-            lines.append("")
-        header = ".".join(_toml_key(k) for k in path)
-        lines.append(f"[[{header}]]" if array else f"[{header}]")
-    for key, value in table.items():
-        if not isinstance(value, dict) and not _is_table_array(value):
-            lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
-    for key, value in table.items():
-        if isinstance(value, dict):
-            _toml_table(lines, value, [*path, key], array=False)
-        elif _is_table_array(value):
-            for item in value:
-                _toml_table(lines, item, [*path, key], array=True)

@@ -113,7 +113,7 @@ def from_data(data: Any, *, filename: str = "<data>") -> Tree:
 
 
 # ------------------------------------------------------------------------------------ syntax
-class _Object(dict):
+class _Object(dict[str, Any]):
     """A JSON object that remembers keys given more than once (JSON allows it silently)."""
 
     duplicates: tuple[str, ...] = ()
@@ -123,7 +123,12 @@ def _object_pairs(pairs: list[tuple[str, Any]]) -> _Object:
     obj = _Object(pairs)
     if len(obj) != len(pairs):
         seen: set[str] = set()
-        obj.duplicates = tuple(k for k, _ in pairs if k in seen or seen.add(k))
+        duplicates = []
+        for k, _ in pairs:
+            if k in seen:
+                duplicates.append(k)
+            seen.add(k)
+        obj.duplicates = tuple(duplicates)
     return obj
 
 

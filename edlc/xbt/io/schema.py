@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeGuard
 
 from edlc.xbt.nodes import (
     Action,
@@ -95,7 +95,7 @@ def describe(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def valid_name(value: Any) -> bool:
+def valid_name(value: Any) -> TypeGuard[str]:
     """Whether a value is a valid node or leaf name.
 
     Names are non-empty printable strings without ``/`` (the id separator) and without leading or

@@ -1,0 +1,201 @@
+"""Every recorder call of a run, in one place: what the loop hands to MCAP and when.
+
+:class:`RunRecorder` wraps a :class:`~edlc.record.Recorder` for one run. Per run: the attachments
+and the initial graph (:meth:`~RunRecorder.attach`). Per damage event: the new graph and the world
+event. Per episode: the teachers' models that changed, then one summary per teacher. Per tick and
+swarm (:meth:`~RunRecorder.tick`): the swarm state, poses, reward events, messages, samples and
+(optionally) the XBT trace - one message per topic, arrays over robots, each array built once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from edlc.codes import MessageKind
+from edlc.experiment.config import RunConfig
+from edlc.experiment.parts import RunParts, Step, Swarm
+from edlc.sim.rescue.samples import Samples
+from edlc.teachers.artifacts import teacher_to_artifact
+
+__all__ = ["RunRecorder"]
+
+_PLAN = int(MessageKind.PLAN)  # a plain int: an IntEnum member lookup costs Python calls
+
+
+class RunRecorder:
+    """The recording side of a run.
+
+    Args:
+        rec: The open recorder (:class:`edlc.record.Recorder`).
+        config: The run.
+        parts: The run's parts (world, teachers, names).
+    """
+
+    def __init__(self, rec: Any, config: RunConfig, parts: RunParts) -> None:
+        self.rec = rec
+        self.config = config
+        self.parts = parts
+        self._serials: dict[int, Any] = {}
+
+    def attach(self) -> None:
+        """Write the run's attachments (scenario, design, teacher artifacts) and the first graph."""
+        rec, config = self.rec, self.config
+        rec.add_attachment("scenario.toml", config.scenario.to_toml().encode(), "application/toml")
+        rec.add_attachment(
+            "xbt/design.json", config.to_dict()["design"].encode(), "application/json"
+        )
+        for spec, teacher in zip(config.teachers, self.parts.teachers, strict=True):
+            data, meta = teacher_to_artifact(teacher)
+            rec.add_attachment(f"teachers/{spec}.npz", data, meta["media_type"])
+        self.graph(0, 1, "initial")
+
+    def graph(self, tick: int, episode: int, reason: str) -> None:
+        """``/world/graph``: the run's graph as it is now."""
+        g = self.parts.world.graph
+        self.rec.graph(
+            tick,
+            episode=episode,
+            reason=reason,
+            node_x=g.coords[:, 0],
+            node_y=g.coords[:, 1],
+            edge_src=g.src,
+            edge_dst=g.indices,
+            edge_cost=g.cost,
+            home=int(g.home),
+            victim_sites=g.sites,
+        )
+
+    def damage(self, tick: int, episode: int, kind: str, report: Any) -> None:
+        """The damaged graph on ``/world/graph``, then the event on ``/world/events``."""
+        self.graph(tick, episode, "damage")
+        self.rec.world_event(
+            tick,
+            episode=episode,
+            kind=kind,
+            edges_removed=report.edges_removed,
+            edges_added=report.edges_added,
+            cost_noise=report.cost_noise,
+            text=f"{kind} damage after episode {episode - 1}: "
+            f"{report.edges_before} -> {report.edges_after} edges",
+        )
+
+    def teacher_models(self, tick: int, episode: int) -> None:
+        """``/teachers/<name>/model`` for every teacher whose model changed since last time."""
+        parts = self.parts
+        for i, (name, teacher) in enumerate(zip(parts.teacher_names, parts.teachers, strict=True)):
+            model = teacher.model
+            if self._serials.get(i) is model:
+                continue
+            self._serials[i] = model
+            self.rec.teacher_model(
+                tick,
+                episode=episode,
+                teacher=name,
+                version=str(teacher.plan().serial),
+                epsilon=float(teacher.epsilon),
+                edge_src=model.src,
+                edge_dst=model.indices,
+                edge_cost=model.cost,
+                model_error=float(teacher.model_error),
+            )
+
+    def tick(self, swarm: Swarm, step: Step, tick: int, episode: int) -> None:
+        """Every per-tick topic of one swarm, in the order of the file."""
+        rec, s, robots, world = self.rec, swarm.index, swarm.robots, swarm.world
+        arrays = robots.arrays
+        run_world = self.parts.world
+        target = arrays.target
+        targets = np.where(target >= 0, run_world.targets[np.maximum(target, 0)], -1)
+        x, y, heading = world.positions(robots)
+        continuous = world is not run_world
+        rec.swarm_state(
+            tick,
+            episode=episode,
+            node=arrays.node,
+            target=targets,
+            carrying=arrays.carrying,
+            teacher=step.teacher,
+            reward=step.reward,
+            activity=arrays.activity,
+            swarm=s,
+            x=x if continuous else None,
+            y=y if continuous else None,
+            heading=heading,
+        )
+        rec.poses(tick, x, y, swarm=s)
+        if step.robot.size:
+            rec.rewards(
+                tick, episode=episode, robot=step.robot, kind=step.kind, value=step.value, swarm=s
+            )
+        if len(swarm.school.messages):
+            self._messages(swarm, tick, episode)
+        if swarm.school.handed:
+            self._samples(swarm, tick, episode)
+        if swarm.tracer is not None:
+            node, agent, status, value = swarm.tracer.take()
+            rec.xbt_trace(
+                tick,
+                episode=episode,
+                node_ids=self.parts.node_ids,
+                node=node,
+                agent=agent,
+                status=status,
+                reward=value,
+                swarm=s,
+            )
+
+    def _messages(self, swarm: Swarm, tick: int, episode: int) -> None:
+        log = swarm.school.messages
+        names = self.parts.teacher_names
+        robots = [f"robot/{r}" for r in log.robot]
+        teachers = [f"teacher/{names[swarm.global_teacher[t]]}" for t in log.teacher]
+        to_teacher = [k != _PLAN for k in log.kind]
+        pairs = list(zip(robots, teachers, to_teacher, strict=True))
+        self.rec.messages(
+            tick,
+            episode=episode,
+            kind=np.array(log.kind, np.int32),
+            sender=[r if up else t for r, t, up in pairs],
+            receiver=[t if up else r for r, t, up in pairs],
+            entries=np.array(log.entries, np.int64),
+            corrupted=np.array(log.corrupted, np.int64),
+            dropped=np.array(log.dropped, np.int64),
+            expected_reward=np.array(log.expected_reward),
+            epsilon=np.array(log.epsilon),
+            samples=np.array(log.samples, np.int64),
+            accepted=np.array(log.accepted, bool),
+            node=list(log.node),
+            swarm=swarm.index,
+        )
+
+    def _samples(self, swarm: Swarm, tick: int, episode: int) -> None:
+        # One message per teacher and tick, whatever the engine (the reference one hands samples
+        # in robot by robot).
+        handed: dict[int, list[Samples]] = {}
+        for t, part in swarm.school.handed:
+            handed.setdefault(t, []).append(part)
+        names = self.parts.teacher_names
+        for t in sorted(handed):
+            batch = Samples.concat(handed[t])
+            self.rec.samples(
+                tick,
+                episode=episode,
+                teacher=names[swarm.global_teacher[t]],
+                robot=batch.robot,
+                sample_tick=batch.tick,
+                src=batch.src,
+                dst=batch.dst,
+                cost=batch.cost,
+                failed=batch.failed,
+                swarm=swarm.index,
+            )
+
+    def episode_summary(self, tick: int, **fields: Any) -> None:
+        """``/episodes``: one teacher's figures of the episode (``Recorder.episode_summary``)."""
+        self.rec.episode_summary(tick, **fields)
+
+    def flush(self) -> None:
+        """Flush the recording (at the end of every episode: crash safety)."""
+        self.rec.flush()

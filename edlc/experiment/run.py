@@ -1,0 +1,85 @@
+"""Playing a run and recording it: :func:`run`.
+
+:func:`run` builds the run's parts (:class:`~edlc.experiment.loop.Simulation`), opens the
+recorder with the run's metadata, plays every episode into it and renames the finished file into
+place, so that an existing good file is never replaced by a half-written one.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import BinaryIO
+
+from edlc.experiment.config import EpisodeResult, RunConfig, RunInterrupted, RunResult
+from edlc.experiment.loop import Simulation
+from edlc.teachers.base import TeacherSource
+from edlc.xbt.io import digest
+
+__all__ = ["run"]
+
+
+def _output_paths(out: Path) -> tuple[Path, Path]:
+    out = Path(out)
+    return out, out.with_name(out.name + ".partial")
+
+
+def run(
+    config: RunConfig,
+    out: str | os.PathLike[str] | BinaryIO | None,
+    *,
+    progress: Callable[[EpisodeResult], None] | None = None,
+    registry: TeacherSource | None = None,
+    flush_every_ticks: int | None = None,
+) -> RunResult:
+    """Play a run and record it.
+
+    The recording is written to ``out + ".partial"`` and renamed to ``out`` only when the run is
+    complete, so an existing good file is never replaced by a half-written one. On Ctrl-C the
+    partial file is closed properly (readable, with a summary) and :class:`RunInterrupted` names
+    it.
+
+    Args:
+        config: The run.
+        out: The MCAP file to write, an open binary stream, or ``None`` to run without recording.
+        progress: Called after every episode.
+        registry: Where ``name@version`` teacher specs come from (e.g.
+            :func:`edlc.lifecycle.registry.open_registry`); needed only for such specs.
+        flush_every_ticks: Extra flushes (the recording is flushed at every episode anyway).
+
+    Raises:
+        TeacherError: A ``name@version`` teacher without a ``registry``.
+        RunInterrupted: Ctrl-C during the run.
+    """
+    sim = Simulation(config, registry=registry)
+    started = time.perf_counter()
+    if out is None:
+        sim.play(None, progress)
+        return sim.result(None, time.perf_counter() - started)
+    from edlc.record import Recorder
+
+    recorder_args = {
+        "dt_ns": sim.dt_ns,
+        "config": config.to_dict(),
+        "seed": config.scenario.seed,
+        "teacher_versions": sim.teacher_versions(),
+        "design_digest": digest(config.design),
+        "flush_every_ticks": flush_every_ticks,
+    }
+    if not isinstance(out, str | os.PathLike):
+        with Recorder(out, **recorder_args) as rec:
+            sim.play(sim.attach(rec), progress)
+        return sim.result(None, time.perf_counter() - started)
+    final, partial = _output_paths(Path(out))
+    final.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with Recorder(partial, **recorder_args) as rec:
+            sim.play(sim.attach(rec), progress)
+    except KeyboardInterrupt:
+        raise RunInterrupted(
+            f"interrupted at tick {sim.tick}; the recording up to there is in {partial}"
+        ) from None
+    os.replace(partial, final)
+    return sim.result(final, time.perf_counter() - started)

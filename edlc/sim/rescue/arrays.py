@@ -1,0 +1,248 @@
+"""Robot state as a structure of arrays, per-tick random draws, sample and reward-event buffers.
+
+The batched leaves (:mod:`~edlc.sim.rescue.leaves`) read and write these arrays for the index
+array of agents that reach a node, so the whole swarm ticks with a handful of numpy calls per
+node, whatever its size; the reference leaves (:mod:`~edlc.sim.rescue.reference`) read and write
+them element by element, one robot at a time (the ``*_one`` methods of the buffers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from edlc.sim.rescue.samples import Samples
+
+__all__ = [
+    "GROUPS",
+    "RECENT",
+    "SampleBuffer",
+    "SwarmArrays",
+    "TickEvents",
+    "TickRandom",
+    "group_of",
+]
+
+RECENT = 8
+"""How many of its last nodes a robot remembers (loop guard, see :mod:`edlc.sim.rescue.leaves`)."""
+
+GROUPS = 2
+"""Decision groups of a plan: 0 = toward home (target 0), 1 = toward the victim sites. Each group is
+one ``move`` node of the rescue XBT, so with crossover a student may follow two teachers."""
+
+
+def group_of(target: np.ndarray) -> np.ndarray:
+    """Decision group of each target index (0 for home and for no target, else 1)."""
+    return (target > 0).astype(np.intp)
+
+
+@dataclass
+class SwarmArrays:
+    """The state of N robots, one array entry per robot.
+
+    Attributes:
+        node: Current graph node.
+        target: Index into the world's target list (0 = home, 1.. = victim sites), -1 = none.
+        carrying: Whether the robot carries a victim.
+        teacher: ``(N, GROUPS)`` index of the teacher whose decisions the robot follows, per
+            decision group (0: the way home, 1: the way to victim sites; -1: none yet).
+        plan: ``(N, GROUPS)`` slot in the plan book of the table used per group (-1: none yet).
+        activity: :class:`~edlc.codes.Activity` code of the branch run in the last tick.
+        reward: Reward obtained in the current tick (reset at the start of each tick).
+        delivered: Reward since the last delivery (compared with the plan's promise).
+        damage: Move cost since the last delivery.
+        recent: ``(N, RECENT)`` the nodes the robot left in its last moves toward its current
+            target (-1: none), a ring indexed by ``tick % RECENT``.
+    """
+
+    node: np.ndarray
+    target: np.ndarray
+    carrying: np.ndarray
+    teacher: np.ndarray
+    plan: np.ndarray
+    activity: np.ndarray
+    reward: np.ndarray
+    delivered: np.ndarray
+    damage: np.ndarray
+    recent: np.ndarray
+
+    @classmethod
+    def create(cls, n: int, home: int) -> SwarmArrays:
+        """N robots at ``home`` with no target, no plan and nothing carried."""
+        return cls(
+            node=np.full(n, home, dtype=np.int32),
+            target=np.full(n, -1, dtype=np.int32),
+            carrying=np.zeros(n, dtype=bool),
+            teacher=np.full((n, GROUPS), -1, dtype=np.int32),
+            plan=np.full((n, GROUPS), -1, dtype=np.int32),
+            activity=np.zeros(n, dtype=np.int8),
+            reward=np.zeros(n, dtype=np.float64),
+            delivered=np.zeros(n, dtype=np.float64),
+            damage=np.zeros(n, dtype=np.float64),
+            recent=np.full((n, RECENT), -1, dtype=np.int32),
+        )
+
+    def __len__(self) -> int:
+        return int(self.node.shape[0])
+
+
+class TickRandom:
+    """Uniform draws for every robot and purpose, made once at the start of each tick.
+
+    Leaves read ``u[purpose][agent]`` instead of drawing themselves, so the outcome does not depend
+    on the order in which agents are evaluated: the batched evaluator (all agents per node) and the
+    reference interpreter (one agent through the whole tree, then the next) see the same numbers.
+    One ``Generator.random`` call per tick for the whole swarm.
+    """
+
+    PURPOSES = ("locate", "retarget", "retarget_pick", "explore", "explore_pick")
+
+    def __init__(self, rng: np.random.Generator, n: int) -> None:
+        self._rng = rng
+        self._n = n
+        self.u = np.zeros((len(self.PURPOSES), n), dtype=np.float64)
+        for row, name in enumerate(self.PURPOSES):
+            setattr(self, name, self.u[row])
+
+    def draw(self) -> None:
+        """Refill all rows (in place: the row attributes stay valid views)."""
+        self._rng.random(out=self.u)
+
+
+class SampleBuffer:
+    """Per-robot buffers of the move samples a student collects until it hands them in.
+
+    A sample is one attempted move: ``(tick, src, dst, cost, failed)``. Stored as ``(N, capacity)``
+    arrays with a fill count per robot; capacity doubles when a robot's buffer is full.
+    """
+
+    def __init__(self, n: int, capacity: int = 64) -> None:
+        self.count = np.zeros(n, dtype=np.int64)
+        self.tick = np.zeros((n, capacity), dtype=np.int64)
+        self.src = np.zeros((n, capacity), dtype=np.int32)
+        self.dst = np.zeros((n, capacity), dtype=np.int32)
+        self.cost = np.zeros((n, capacity), dtype=np.float64)
+        self.failed = np.zeros((n, capacity), dtype=bool)
+        self.teacher = np.zeros((n, capacity), dtype=np.int32)
+
+    @property
+    def capacity(self) -> int:
+        """Samples per robot that fit before the buffers grow."""
+        return int(self.src.shape[1])
+
+    def _grow(self, needed: int) -> None:
+        cap = self.capacity
+        while cap < needed:
+            cap *= 2
+        for name in ("tick", "src", "dst", "cost", "failed", "teacher"):
+            old = getattr(self, name)
+            new = np.zeros((old.shape[0], cap), dtype=old.dtype)
+            new[:, : old.shape[1]] = old
+            setattr(self, name, new)
+
+    def append(
+        self,
+        robots: np.ndarray,
+        tick: int,
+        src: np.ndarray,
+        dst: np.ndarray,
+        cost: np.ndarray,
+        failed: np.ndarray | bool,
+        teacher: np.ndarray | int = -1,
+    ) -> None:
+        """Append one sample for each robot in ``robots`` (each robot at most once per call).
+
+        ``teacher`` is the teacher whose decision the move followed (who gets the sample).
+        """
+        if robots.size == 0:
+            return
+        slot = self.count[robots]
+        top = int(slot.max()) + 1
+        if top > self.capacity:
+            self._grow(top)
+        self.tick[robots, slot] = tick
+        self.src[robots, slot] = src
+        self.dst[robots, slot] = dst
+        self.cost[robots, slot] = cost
+        self.failed[robots, slot] = failed
+        self.teacher[robots, slot] = teacher
+        self.count[robots] = slot + 1
+
+    def append_one(
+        self, robot: int, tick: int, src: int, dst: int, cost: float, failed: bool, teacher: int
+    ) -> None:
+        """Append one sample of one robot (the per-robot form of :meth:`append`)."""
+        slot = int(self.count[robot])
+        if slot + 1 > self.capacity:
+            self._grow(slot + 1)
+        self.tick[robot, slot] = tick
+        self.src[robot, slot] = src
+        self.dst[robot, slot] = dst
+        self.cost[robot, slot] = cost
+        self.failed[robot, slot] = failed
+        self.teacher[robot, slot] = teacher
+        self.count[robot] = slot + 1
+
+    def take(self, robots: np.ndarray) -> tuple[Samples, np.ndarray]:
+        """Remove and return the samples of ``robots`` and the teacher each one belongs to.
+
+        Samples are ordered by robot, then by time.
+        """
+        counts = self.count[robots]
+        mask = np.arange(self.capacity)[None, :] < counts[:, None]
+        out = Samples(
+            src=self.src[robots][mask],
+            dst=self.dst[robots][mask],
+            cost=self.cost[robots][mask],
+            failed=self.failed[robots][mask],
+            robot=np.repeat(robots.astype(np.int32), counts),
+            tick=self.tick[robots][mask],
+        )
+        teacher = self.teacher[robots][mask]
+        self.count[robots] = 0
+        return out, teacher
+
+    def pending(self) -> int:
+        """Number of samples not handed in yet."""
+        return int(self.count.sum())
+
+
+class TickEvents:
+    """Reward events of one tick, appended by leaves, read once by the recorder."""
+
+    def __init__(self) -> None:
+        self._robots: list[np.ndarray] = []
+        self._kinds: list[np.ndarray] = []
+        self._values: list[np.ndarray] = []
+
+    def clear(self) -> None:
+        """Forget the events of the previous tick."""
+        self._robots.clear()
+        self._kinds.clear()
+        self._values.clear()
+
+    def add(self, robots: np.ndarray, kind: int, values: np.ndarray | float) -> None:
+        """Append one event per robot."""
+        if robots.size:
+            self._robots.append(np.asarray(robots, dtype=np.int32))
+            self._kinds.append(np.full(robots.size, kind, dtype=np.int8))
+            self._values.append(np.broadcast_to(np.asarray(values, np.float64), robots.shape))
+
+    def add_one(self, robot: int, kind: int, value: float) -> None:
+        """Append one event of one robot (the per-robot form of :meth:`add`)."""
+        self._robots.append(np.full(1, robot, dtype=np.int32))
+        self._kinds.append(np.full(1, kind, dtype=np.int8))
+        self._values.append(np.full(1, value, dtype=np.float64))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(robot, kind, value)`` ordered by robot, then in the order they happened."""
+        if not self._robots:
+            return np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64)
+        robot = np.concatenate(self._robots)
+        order = np.argsort(robot, kind="stable")
+        return (
+            robot[order],
+            np.concatenate(self._kinds)[order],
+            np.concatenate(self._values)[order],
+        )

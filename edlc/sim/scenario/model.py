@@ -1,0 +1,370 @@
+"""The scenario model: every parameter of a rescue-world run, validated, with canonical TOML.
+
+A :class:`Scenario` is a frozen pydantic model. The ``paper-*`` presets
+(:mod:`~edlc.sim.scenario.presets`) carry the values of the original experiment (design §5); a
+TOML file may start from a preset (``base = "paper-static"``) and override any field; CLI flags
+come last as dotted overrides (``{"victims.locate_p": 0.5}``).
+:func:`~edlc.sim.scenario.load.load_scenario` does all three and reports any problem as one
+:class:`ScenarioError` line, e.g. ``small.toml: robots: must be > 0``. :meth:`Scenario.to_toml`
+writes the canonical form (:mod:`~edlc.sim.scenario.canonical`) that :meth:`Scenario.from_toml`
+reads back to an equal scenario (recorded into every run).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from edlc.errors import EdlcError
+from edlc.sim.generate import damage, default_sites, generate_graph, teacher_map
+from edlc.sim.scenario.canonical import dump_toml
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from collections.abc import Mapping
+
+    import numpy as np
+
+    from edlc.sim.graph import NavGraph
+
+__all__ = [
+    "ChannelParams",
+    "DamageEvent",
+    "GraphParams",
+    "Scenario",
+    "ScenarioError",
+    "StudentParams",
+    "TeacherMapParams",
+    "VictimParams",
+    "apply_overrides",
+    "validate_data",
+]
+
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+NoiseModeField = Literal["absolute", "relative"]
+
+
+class ScenarioError(EdlcError):
+    """A scenario file, preset name or override is invalid (one-line message)."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class GraphParams(_Model):
+    """How the world graph is generated (:func:`edlc.sim.generate.generate_graph`)."""
+
+    slack: float = Field(1.0, gt=0)
+    p_delete: Probability = 0.9
+    p_add: Probability = 0.1
+    sites: int | None = Field(None, ge=0, description="victim sites; default max(2, n // 20)")
+    reconnect: bool = True
+
+
+class VictimParams(_Model):
+    """Victims and the rewards for rescuing them."""
+
+    locate_p: Probability = 0.3
+    pickup_reward: float = 10.0
+    dropoff_reward: float = 10000.0
+    retarget_p: Probability = 0.1
+
+
+class StudentParams(_Model):
+    """How students deal with teachers (seed §III.C; see :mod:`edlc.teachers.school`)."""
+
+    base_trust: float = Field(1.0, gt=0, description="initial trust in every teacher")
+    crossover: bool = Field(False, description="a teacher per decision node (move node)")
+    report_all: bool = Field(False, description="hand samples to every teacher")
+    explore: bool = Field(True, description="deliberate exploration with the teacher's epsilon")
+    controller: Literal["plan", "q"] = Field(
+        "plan", description="plan: follow the teacher's next hops; q: RL(Q) move node (individual "
+        "learning, seeded from the teacher's plan)"
+    )
+
+
+class ChannelParams(_Model):
+    """The teacher/student channel: noise (mutation) and bandwidth (seed §III.C)."""
+
+    noise: Probability = Field(0.0, description="probability that a next-hop entry is corrupted")
+    bandwidth: int | None = Field(None, gt=0, description="next-hop entries per plan message")
+
+
+class DamageEvent(_Model):
+    """Damage to the world after an episode (``after_episode``) or every N (``every``).
+
+    Episodes are counted from 1: ``after_episode = 25`` applies once 25 episodes are complete,
+    ``every = 10`` after episodes 10, 20, ... (the original applied it on the last tick of those
+    episodes).
+    """
+
+    after_episode: int | None = Field(None, ge=0, description="0: before the first episode")
+    every: int | None = Field(None, ge=1)
+    p_delete: Probability
+    p_add: Probability
+    cost_noise: float = Field(0.0, ge=0)
+    noise_mode: NoiseModeField = "absolute"
+    reconnect: bool = True
+
+    @model_validator(mode="after")
+    def _one_trigger(self) -> DamageEvent:
+        if (self.after_episode is None) == (self.every is None):
+            raise ValueError("give exactly one of after_episode and every")
+        return self
+
+    def applies_after(self, completed: int) -> bool:
+        """Whether the event fires once ``completed`` episodes are complete."""
+        if self.every is not None:
+            return completed > 0 and completed % self.every == 0
+        return completed == self.after_episode
+
+    def apply(self, graph: NavGraph, rng: np.random.Generator) -> NavGraph:
+        """Damage ``graph`` (:func:`edlc.sim.generate.damage`)."""
+        return damage(
+            graph,
+            rng,
+            self.p_delete,
+            self.p_add,
+            self.cost_noise,
+            reconnect=self.reconnect,
+            noise_mode=self.noise_mode,
+        )
+
+
+class TeacherMapParams(_Model):
+    """How the learning teachers' map differs from the real graph."""
+
+    missing: Probability = 0.10
+    extra: Probability = 0.05
+    cost_noise: float | None = Field(None, ge=0, description="None: diameter / 50")
+    noise_mode: NoiseModeField = "absolute"
+    reconnect: bool = False
+
+    def apply(self, graph: NavGraph, rng: np.random.Generator) -> NavGraph:
+        """A corrupted map of ``graph`` (:func:`edlc.sim.generate.teacher_map`)."""
+        return teacher_map(
+            graph,
+            rng,
+            self.missing,
+            self.extra,
+            self.cost_noise,
+            reconnect=self.reconnect,
+            noise_mode=self.noise_mode,
+        )
+
+
+class Scenario(_Model):
+    """All parameters of a run (defaults: the static scenario of the paper)."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    nodes: int = Field(200, ge=2)
+    size: int = Field(500, gt=0)
+    robots: int = Field(50, gt=0)
+    episodes: int = Field(100, gt=0)
+    ticks: int = Field(250, gt=0, description="ticks per episode")
+    seed: int = Field(0, ge=0)
+    world_seed: int | None = Field(
+        None, ge=0, description="seed of the world (graph, teacher maps, damage); default: seed"
+    )
+    dt: float = Field(1.0, gt=0, description="seconds per tick")
+    world: Literal["graph", "physics"] = "graph"
+    failure_penalty: float = Field(100.0, ge=0)
+    graph: GraphParams = GraphParams()
+    victims: VictimParams = VictimParams()
+    teacher_map: TeacherMapParams = TeacherMapParams()
+    damage: tuple[DamageEvent, ...] = ()
+    students: StudentParams = StudentParams()
+    channel: ChannelParams = ChannelParams()
+    physics: dict[str, Any] = Field(default_factory=dict, description="physics world settings")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        if self.n_sites >= self.nodes:
+            raise ValueError(f"graph.sites: must be < nodes ({self.n_sites} >= {self.nodes})")
+        for i, event in enumerate(self.damage):
+            if event.after_episode is not None and event.after_episode > self.episodes:
+                raise ValueError(f"damage.{i}.after_episode: must be <= episodes ({self.episodes})")
+        return self
+
+    @property
+    def n_sites(self) -> int:
+        """Number of victim sites (nodes ``1..n_sites``)."""
+        return default_sites(self.nodes) if self.graph.sites is None else self.graph.sites
+
+    @property
+    def world_seed_value(self) -> int:
+        """The seed of the world: ``world_seed`` if set, else ``seed``."""
+        return self.seed if self.world_seed is None else self.world_seed
+
+    @property
+    def total_ticks(self) -> int:
+        """Ticks in the whole run."""
+        return self.episodes * self.ticks
+
+    def damage_after(self, completed: int) -> list[DamageEvent]:
+        """The damage events that fire once ``completed`` episodes are complete, in order."""
+        return [e for e in self.damage if e.applies_after(completed)]
+
+    def generate_graph(self, rng: np.random.Generator) -> NavGraph:
+        """Generate the world graph with this scenario's parameters."""
+        g = self.graph
+        return generate_graph(
+            self.nodes,
+            rng,
+            size=self.size,
+            slack=g.slack,
+            p_delete=g.p_delete,
+            p_add=g.p_add,
+            n_sites=g.sites,
+            reconnect=g.reconnect,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of every field (lists for tuples; ``None`` kept)."""
+        return _plain(self.model_dump(mode="python"))
+
+    def to_toml(self) -> str:
+        """Canonical TOML (fields in definition order, ``None`` omitted): round trip exact."""
+        return dump_toml(_drop_none(self.to_dict()))
+
+    @classmethod
+    def from_toml(cls, text: str, source: str = "<toml>") -> Scenario:
+        """Parse TOML text (no ``base``, no overrides); errors as :class:`ScenarioError`."""
+        import tomllib
+
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
+        return validate_data(data, source)
+
+    def digest(self) -> str:
+        """SHA-256 (hex) of the canonical TOML."""
+        return hashlib.sha256(self.to_toml().encode()).hexdigest()
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A copy with dotted overrides applied (``{"victims.locate_p": 0.5}``), validated."""
+        data = self.to_dict()
+        apply_overrides(data, overrides)
+        return validate_data(data, self.name, set(overrides))
+
+
+# ---------------------------------------------------------------------------- validation
+_MESSAGES = {
+    "missing": "required",
+    "extra_forbidden": "unknown field",
+    "int_parsing": "must be an integer",
+    "int_type": "must be an integer",
+    "int_from_float": "must be an integer",
+    "float_parsing": "must be a number",
+    "float_type": "must be a number",
+    "finite_number": "must be finite",
+    "bool_parsing": "must be true or false",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "string_too_short": "must not be empty",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table",
+    "dict_type": "must be a table",
+    "tuple_type": "must be an array of tables",
+    "list_type": "must be an array",
+}
+_LOCATED = re.compile(r"^([A-Za-z_][\w.]*): (.+)$")
+_BOUNDS = {
+    "greater_than": ">",
+    "greater_than_equal": ">=",
+    "less_than": "<",
+    "less_than_equal": "<=",
+}
+
+
+def _describe(err: Mapping[str, Any]) -> str:
+    kind, ctx = err["type"], err.get("ctx", {})
+    if kind in _BOUNDS:
+        op = _BOUNDS[kind]
+        return f"must be {op} {next(iter(ctx.values()))}"
+    if kind == "literal_error":
+        return f"must be one of {ctx.get('expected', '')}"
+    if kind == "value_error":
+        return str(err["msg"]).removeprefix("Value error, ")
+    return _MESSAGES.get(kind, str(err["msg"]))
+
+
+def validate_data(
+    data: Mapping[str, Any], source: str, overridden: set[str] | None = None
+) -> Scenario:
+    """Validate raw scenario data; every problem in one :class:`ScenarioError` line.
+
+    Args:
+        data: Raw (plain) scenario data.
+        source: Label of the data in messages (file name, preset name).
+        overridden: Dotted keys set by overrides (their problems are labelled ``override``).
+
+    Raises:
+        ScenarioError: The data is not a valid scenario.
+    """
+    from pydantic import ValidationError
+
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        parts = []
+        for err in exc.errors():
+            loc = ".".join(str(p) for p in err["loc"])
+            msg = _describe(err)
+            located = _LOCATED.match(msg) if err["type"] == "value_error" else None
+            if located:  # cross-field checks name their field at the start of the message
+                loc = ".".join(p for p in (loc, located[1]) if p)
+                msg = located[2]
+            label = source
+            if overridden and any(loc == k or loc.startswith(k + ".") for k in overridden):
+                label = "override"
+            parts.append(f"{label}: {loc}: {msg}" if loc else f"{label}: {msg}")
+        raise ScenarioError("; ".join(parts)) from None
+
+
+def apply_overrides(data: dict[str, Any], overrides: Mapping[str, Any]) -> None:
+    """Set dotted keys (``{"victims.locate_p": 0.5}``, ``damage.0.p_add``) in raw data, in place.
+
+    Raises:
+        ScenarioError: A key walks into a missing list element or through a non-table.
+    """
+    for dotted, value in overrides.items():
+        keys = str(dotted).split(".")
+        node: Any = data
+        for depth, key in enumerate(keys):
+            last = depth == len(keys) - 1
+            where = ".".join(keys[: depth + 1])
+            if isinstance(node, list):
+                if not key.isdigit() or int(key) >= len(node):
+                    raise ScenarioError(f"override {dotted}: no element {where}")
+                key = int(key)  # type: ignore[assignment]
+            elif not isinstance(node, dict):
+                raise ScenarioError(f"override {dotted}: {'.'.join(keys[:depth])} is not a table")
+            if last:
+                node[key] = value
+            else:
+                if isinstance(node, dict) and key not in node:
+                    node[key] = {}
+                node = node[key]
+
+
+# ---------------------------------------------------------------------------- plain data
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _drop_none(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _drop_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_drop_none(v) for v in value]
+    return value

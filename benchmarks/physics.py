@@ -25,10 +25,10 @@ import time
 
 import numpy as np
 
-from edlc.sim.worlds.physics import PhysicsTerrain
 from edlc.sim.rescue import RescueSwarm
 from edlc.sim.scenario import load_scenario
 from edlc.sim.worlds.graph import GraphWorld
+from edlc.sim.worlds.physics import PhysicsTerrain
 from edlc.xbt.nodes import Status
 
 

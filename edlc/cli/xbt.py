@@ -119,8 +119,9 @@ def check(file: FileArg, world: WorldOpt = None) -> None:
 
       [cyan]edlc xbt check my-tree.toml[/cyan]   structure only
     """
+    from edlc.sim.worlds import world_registry
     from edlc.xbt.check import check as check_tree
-    from edlc.xbt.check import tree_stats, world_registry
+    from edlc.xbt.check import tree_stats
     from edlc.xbt.io import load
 
     tree = load(file)
@@ -145,7 +146,7 @@ def leaves(world: WorldOpt = None) -> None:
 
       [cyan]edlc xbt leaves --world graph[/cyan]
     """
-    from edlc.xbt.check import world_registry
+    from edlc.sim.worlds import world_registry
 
     registry = world_registry(world or "graph")
     specs = registry.specs()

@@ -10,7 +10,13 @@
 """
 
 from edlc.xbt.batched import BatchedEvaluator, QTable
-from edlc.xbt.engines import AUTO_THRESHOLD, Engine, EngineMode, ReferenceSwarm, make_evaluator
+from edlc.xbt.engines import (
+    AUTO_THRESHOLD,
+    ENGINE_MODES,
+    Engine,
+    ReferenceSwarm,
+    make_evaluator,
+)
 from edlc.xbt.errors import TreeFileError, UnknownLeafError, XbtError
 from edlc.xbt.leaves import LEAF_KINDS, LeafKind, LeafRegistry, LeafSpec
 from edlc.xbt.nodes import (
@@ -42,6 +48,7 @@ from edlc.xbt.trace import BatchTracer, ListTracer, Tracer, TraceRecord
 
 __all__ = [
     "AUTO_THRESHOLD",
+    "ENGINE_MODES",
     "LEAF_KINDS",
     "Action",
     "AgentMemory",
@@ -53,7 +60,6 @@ __all__ = [
     "Decorator",
     "DictState",
     "Engine",
-    "EngineMode",
     "ExternalChoice",
     "Interpreter",
     "LeafKind",

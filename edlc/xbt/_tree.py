@@ -75,7 +75,9 @@ def _check_node(node_id: str, node: Node) -> None:
         raise XbtError(
             f"node {node_id}: parallel policy must be 'all' or 'any', got {node.policy!r}"
         )
-    if isinstance(node, ExternalChoice | QChoice) and not isinstance(node.child, Action | Condition):
+    if isinstance(node, ExternalChoice | QChoice) and not isinstance(
+        node.child, Action | Condition
+    ):
         raise XbtError(
             f"node {node_id}: the child of a {node.kind} must be an action or condition leaf, "
             f"got {node.child.kind}"

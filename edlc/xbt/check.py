@@ -5,80 +5,19 @@ and what is wrong, e.g. ``rescue-robot/explore/move/0: unknown action 'gogo' (kn
 ...)``. Trees loaded from files are structurally valid already (the loader rejects the rest);
 :func:`check` also covers trees built in Python, duplicate ids and empty composites.
 
-The leaves of the rescue world are listed declaratively in :data:`RESCUE_LEAVES` (names, kinds,
-one-line docs, no implementations). :func:`world_registry` returns the registry of a world by name:
-the world's real one (``edlc.sim.rescue.leaf_registry()``, imported lazily) when that module exists,
-else the declarative one, which is enough to check names.
+The tree engine knows no world: the caller passes the registry of the leaves a tree may name
+(``edlc xbt check --world graph`` passes :func:`edlc.sim.worlds.world_registry`).
 """
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass, fields
 
-from edlc.xbt.errors import XbtError
 from edlc.xbt.io.schema import NAME_FIELD, NODE_TYPES, FieldError, Tree, describe
-from edlc.xbt.leaves import LeafKind, LeafRegistry, LeafSpec
+from edlc.xbt.leaves import LeafKind, LeafRegistry
 from edlc.xbt.nodes import Action, Condition, ExternalChoice, Node, QChoice, Until, When, iter_nodes
 
-__all__ = [
-    "RESCUE_LEAVES",
-    "WORLDS",
-    "Problem",
-    "check",
-    "leaf_refs",
-    "rescue_registry",
-    "tree_stats",
-    "world_registry",
-]
-
-RESCUE_LEAVES: tuple[LeafSpec, ...] = (
-    LeafSpec("at_home", "condition", doc="The robot is at the home node (node 0)."),
-    LeafSpec("carrying", "condition", doc="The robot carries a victim (at most one)."),
-    LeafSpec(
-        "victim_located",
-        "condition",
-        doc="At a victim site, the robot located a victim this tick (p=0.3 per tick).",
-    ),
-    LeafSpec(
-        "home_visit",
-        "action",
-        doc="Hand in the collected samples and get a plan from a teacher (accepted by trust).",
-    ),
-    LeafSpec("drop_off", "action", doc="Drop the carried victim off at home: reward +10000."),
-    LeafSpec("pick_up", "action", doc="Pick up the located victim: reward +10."),
-    LeafSpec("target_home", "action", doc="Set the robot's target to home."),
-    LeafSpec(
-        "target_victim",
-        "action",
-        doc="Keep the current victim site as target, or re-pick one (none yet, or p=0.1).",
-    ),
-    LeafSpec(
-        "go",
-        "action",
-        doc="go(next): traverse the edge to the candidate node; reward -cost; fails if absent.",
-    ),
-    LeafSpec(
-        "candidate_edges",
-        "generator",
-        doc="The plan's next hop first (or a random real edge with the plan's epsilon),"
-        " then the other real out-edges.",
-    ),
-    LeafSpec(
-        "go_learn",
-        "action",
-        doc="go for the RL(Q) move node: the same move, its reward shaped by the plan's"
-        " cost-to-target for learning.",
-    ),
-    LeafSpec("current_node", "key", doc="The robot's current node (Q-table key of q_choice)."),
-    LeafSpec("node_target", "key", doc="node * K + target: Q-table key of the RL(Q) move node."),
-)
-"""The leaf names of the rescue world (design section 5, seed Fig. 1/2), without implementations."""
-
-WORLDS: dict[str, str] = {"graph": "edlc.sim.rescue"}
-"""World names accepted by :func:`world_registry` -> the module exposing ``leaf_registry()``."""
-
-_FALLBACKS: dict[str, tuple[LeafSpec, ...]] = {"graph": RESCUE_LEAVES}
+__all__ = ["Problem", "check", "leaf_refs", "tree_stats"]
 
 
 @dataclass(frozen=True)
@@ -95,34 +34,6 @@ class Problem:
 
     def __str__(self) -> str:
         return f"{self.node_id}: {self.message}"
-
-
-def rescue_registry() -> LeafRegistry:
-    """The declarative registry of the rescue leaves (docs only, no implementations)."""
-    return LeafRegistry(RESCUE_LEAVES)
-
-
-def world_registry(name: str) -> LeafRegistry:
-    """The leaf registry of a world, by name (``"graph"``: the rescue world).
-
-    Imports the world module lazily and calls its ``leaf_registry()``; while that module does not
-    exist yet, returns the declarative registry of the names the world will implement.
-
-    Raises:
-        XbtError: Unknown world name.
-    """
-    try:
-        module_name = WORLDS[name]
-    except KeyError:
-        raise XbtError(f"unknown world {name!r} (known: {', '.join(sorted(WORLDS))})") from None
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name not in (module_name, module_name.rpartition(".")[0]):
-            raise
-        return LeafRegistry(_FALLBACKS[name])
-    registry: LeafRegistry = module.leaf_registry()
-    return registry
 
 
 def leaf_refs(node: Node) -> list[tuple[str, LeafKind, str]]:
@@ -159,7 +70,7 @@ def check(tree: Tree | Node, registry: LeafRegistry | None = None) -> list[Probl
 
     Args:
         tree: A tree document or its root node.
-        registry: The leaves available (e.g. :func:`world_registry`); ``None``: structure only.
+        registry: The leaves available (e.g. a world's registry); ``None``: structure only.
 
     Returns:
         The problems in depth-first order of the nodes (empty if there are none).

@@ -12,7 +12,7 @@ the batched evaluator otherwise.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -24,10 +24,10 @@ from edlc.xbt.nodes import Node
 from edlc.xbt.reference import Interpreter
 from edlc.xbt.trace import BatchTracer, Tracer
 
-__all__ = ["AUTO_THRESHOLD", "Engine", "EngineMode", "ReferenceSwarm", "make_evaluator"]
+__all__ = ["AUTO_THRESHOLD", "ENGINE_MODES", "Engine", "ReferenceSwarm", "make_evaluator"]
 
-EngineMode = Literal["auto", "batched", "reference"]
-"""How :func:`make_evaluator` picks the engine: by swarm size, or one of the two."""
+ENGINE_MODES = ("auto", "batched", "reference")
+"""The values of ``mode`` in :func:`make_evaluator` (plain strings, as in configs and the CLI)."""
 
 AUTO_THRESHOLD = 24
 """Below this many agents the per-agent loop is used. Measured with ``benchmarks/xbt_batched.py``
@@ -121,7 +121,7 @@ def make_evaluator(
     rng: np.random.Generator | None = None,
     tracer: Tracer | BatchTracer | None = None,
     *,
-    mode: EngineMode = "auto",
+    mode: str = "auto",
     threshold: int = AUTO_THRESHOLD,
     **batched_options: Any,
 ) -> ReferenceSwarm | BatchedEvaluator:
@@ -145,7 +145,7 @@ def make_evaluator(
     Raises:
         XbtError: ``mode`` is unknown, or the reference engine gets a tracer without ``record``.
     """
-    if mode not in ("auto", "batched", "reference"):
+    if mode not in ENGINE_MODES:
         raise XbtError(f"mode must be auto, batched or reference, got {mode!r}")
     if mode == "auto":
         small = n_agents < threshold and _all_reference(tree, registry)

@@ -18,8 +18,8 @@ from edlc.sim.worlds.graph import GraphWorld
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.school import School
-from edlc.xbt.io import load
 from edlc.xbt.engines import make_evaluator
+from edlc.xbt.io import load
 
 DESIGN = load(DEFAULT_DESIGN)
 DECISIONS = tuple(decision_node_ids(DESIGN))

@@ -7,13 +7,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from edlc.codes import RewardKind
 from edlc.errors import EdlcError
 from edlc.sim.graph import NavGraph
-from edlc.sim.worlds.physics import PhysicsParams, PhysicsTerrain, PhysicsWorld
-from edlc.codes import RewardKind
 from edlc.sim.rescue import RescueSwarm
 from edlc.sim.scenario import Scenario, ScenarioError, load_scenario
 from edlc.sim.worlds.graph import GraphWorld
+from edlc.sim.worlds.physics import PhysicsParams, PhysicsTerrain, PhysicsWorld
 from edlc.xbt.nodes import Status
 
 RUN, OK, FAIL = int(Status.RUNNING), int(Status.SUCCEEDED), int(Status.FAILED)

@@ -70,7 +70,14 @@ def _visits(world: str, seed: int, teacher: str, robots: int, ticks: int, **over
             samples[r].append((s, d, bool(f)))
         append(robots_, tick, src, dst, cost, failed, teacher)
 
+    append_one = buffer.append_one
+
+    def log_one(robot, tick, src, dst, cost, failed, teacher):  # the reference leaves' form
+        samples[robot].append((src, dst, bool(failed)))
+        append_one(robot, tick, src, dst, cost, failed, teacher)
+
     buffer.append = log
+    buffer.append_one = log_one
     sim.play(None, None)
     return nodes, samples, sim
 

@@ -16,8 +16,8 @@ from rescue_rig import Rig, make_teacher, worlds
 
 from edlc.experiment import RunConfig, run
 from edlc.record import read_run
-from edlc.sim.scenario import load_scenario
 from edlc.sim.rescue.samples import Samples
+from edlc.sim.scenario import load_scenario
 
 
 def snapshot(rig: Rig, step) -> dict:

@@ -23,9 +23,8 @@ from rescue_rig import (
     worlds,
 )
 
+from edlc.codes import Activity, RewardKind
 from edlc.sim.graph import NavGraph
-from edlc.codes import RewardKind
-from edlc.codes import Activity
 from edlc.teachers.school import MessageKind
 from edlc.xbt.nodes import Status
 

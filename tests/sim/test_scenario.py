@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from edlc.errors import EdlcError
-from edlc.sim.scenario.presets import PRESETS, preset, preset_names
 from edlc.sim.scenario import DamageEvent, Scenario, ScenarioError, load_scenario
+from edlc.sim.scenario.presets import PRESETS, preset, preset_names
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets" / "scenarios"
 

@@ -10,11 +10,11 @@ from teacher_helpers import nx_cost_to, small_graphs, walk_cost
 
 from edlc.sim.generate import generate_graph, teacher_map
 from edlc.sim.graph import NavGraph
+from edlc.sim.rescue.samples import Samples
 from edlc.teachers.base import Teacher, TeacherError
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import compare_plans
-from edlc.sim.rescue.samples import Samples
 
 INF = math.inf
 

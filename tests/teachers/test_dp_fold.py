@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from teacher_helpers import small_graphs
 
 from edlc.sim.graph import NavGraph
-from edlc.teachers.dp import fold_samples, prediction_error
 from edlc.sim.rescue.samples import Samples, SamplesError
+from edlc.teachers.dp import fold_samples, prediction_error
 
 
 def reference_fold(graph, occ, rows, w_init=1.0):

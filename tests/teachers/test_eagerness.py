@@ -13,10 +13,10 @@ from school_helpers import DECISIONS, tiny_graph
 
 from edlc.experiment import RunConfig, run
 from edlc.record import read_run
+from edlc.sim.rescue.samples import Samples
 from edlc.sim.scenario import load_scenario
 from edlc.teachers.dp import DPTeacher
 from edlc.teachers.factory import SCHEDULES
-from edlc.sim.rescue.samples import Samples
 
 CAP, FLOOR = SCHEDULES["dp"].cap, SCHEDULES["dp"].floor
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from edlc.sim.generate import damage, generate_graph
+from edlc.sim.rescue.samples import Samples
 from edlc.teachers.base import Teacher, TeacherError
 from edlc.teachers.dp import DPTeacher
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import compare_plans, compute_plan
-from edlc.sim.rescue.samples import Samples
 
 
 @pytest.fixture(scope="module")

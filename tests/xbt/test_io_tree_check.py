@@ -2,23 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from xbt_tree_strategies import nodes
 
-from edlc.errors import EdlcError
-from edlc.xbt.check import (
-    RESCUE_LEAVES,
-    Problem,
-    check,
-    leaf_refs,
-    rescue_registry,
-    tree_stats,
-    world_registry,
-)
+from edlc.xbt.check import Problem, check, leaf_refs, tree_stats
 from edlc.xbt.io import load
 from edlc.xbt.leaves import LeafRegistry
 from edlc.xbt.nodes import (
@@ -36,55 +26,34 @@ from edlc.xbt.nodes import (
 
 ROOT = Path(__file__).resolve().parents[2]
 DATASETS = ROOT / "datasets" / "xbt"
-RESCUE_NAMES = {
-    ("condition", "at_home"),
-    ("condition", "carrying"),
-    ("condition", "victim_located"),
-    ("action", "home_visit"),
-    ("action", "drop_off"),
-    ("action", "pick_up"),
-    ("action", "target_home"),
-    ("action", "target_victim"),
-    ("action", "go_learn"),
-    ("key", "node_target"),
-    ("action", "go"),
-    ("generator", "candidate_edges"),
-    ("key", "current_node"),
-}
+RESCUE_ACTIONS = (
+    "drop_off", "go", "go_learn", "home_visit", "pick_up", "target_home", "target_victim"
+)
 
 
-def test_rescue_leaves_are_exactly_the_agreed_names_with_docs() -> None:
-    assert {(s.kind, s.name) for s in RESCUE_LEAVES} == RESCUE_NAMES
-    assert all(s.doc and s.fn is None and s.batched is None for s in RESCUE_LEAVES)
-    readme = (DATASETS / "README.md").read_text()
-    for _, name in RESCUE_NAMES:
-        assert f"| `{name}` |" in readme
+def rescue_names() -> LeafRegistry:
+    """The rescue tree's leaf names, without implementations (the tree engine knows no world)."""
+    registry = LeafRegistry()
+    for name in RESCUE_ACTIONS:
+        registry.add("action", name)
+    for name in ("at_home", "carrying", "victim_located"):
+        registry.add("condition", name)
+    registry.add("generator", "candidate_edges")
+    for name in ("current_node", "node_target"):
+        registry.add("key", name)
+    return registry
 
 
 @pytest.mark.parametrize("name", ["rescue.json", "rescue.toml", "rescue-q.json"])
-def test_rescue_trees_check_clean_against_the_graph_world(name: str) -> None:
+def test_rescue_trees_check_clean(name: str) -> None:
     tree = load(DATASETS / name)
     assert check(tree) == []
-    assert check(tree, world_registry("graph")) == []
-    assert check(tree, rescue_registry()) == []
-
-
-def test_world_registry_covers_rescue_names() -> None:
-    registry = world_registry("graph")
-    for kind, name in RESCUE_NAMES:
-        assert registry.has(kind, name), (kind, name)  # type: ignore[arg-type]
-    if importlib.util.find_spec("edlc.sim.rescue") is None:
-        assert len(registry) == len(RESCUE_NAMES)  # the declarative fallback
-
-
-def test_unknown_world() -> None:
-    with pytest.raises(EdlcError, match=r"unknown world 'moon' \(known: graph\)"):
-        world_registry("moon")
+    assert check(tree, rescue_names()) == []
 
 
 def test_unknown_leaf_names_are_reported_with_node_id_and_known_names() -> None:
     tree = load(Path(__file__).parent / "data" / "unknown_leaf.json")
-    problems = check(tree, rescue_registry())
+    problems = check(tree, rescue_names())
     assert [str(p) for p in problems] == [
         "robot/explore/move/0: unknown action 'gogo' (known: drop_off, go, go_learn, home_visit,"
         " pick_up, target_home, target_victim)"

@@ -1,4 +1,4 @@
-"""The rescue robots' batched leaves: the XBT of ``edlc/data/xbt/rescue.json`` over a swarm's arrays.
+"""The rescue robots' batched leaves: the XBT of ``edlc/data/xbt/rescue.json`` over the arrays.
 
 :class:`RescueSwarm` is the batched context of one swarm: it holds the robots' arrays
 (:class:`~edlc.sim.rescue.arrays.SwarmArrays`), the per-tick random draws, the students' sample

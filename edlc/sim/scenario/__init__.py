@@ -1,5 +1,8 @@
-"""Scenarios: the parameters of a run (:mod:`.model`), the presets (:mod:`.presets`), loading
-(:mod:`.load`) and the canonical TOML recorded into every run (:mod:`.canonical`).
+"""Scenarios: the parameters of a run, the presets, loading, and their canonical TOML.
+
+The parameters are :mod:`~edlc.sim.scenario.model`, the presets
+:mod:`~edlc.sim.scenario.presets`, loading :mod:`~edlc.sim.scenario.load` and the canonical TOML
+recorded into every run :mod:`~edlc.sim.scenario.canonical`.
 
 ``from edlc.sim.scenario import load_scenario, Scenario`` is the usual entry point.
 """

@@ -58,7 +58,7 @@ def dump_toml(data: Mapping[str, Any], prefix: str = "") -> str:
     """The canonical TOML text of plain data (no ``None``): scalars first, then the tables.
 
     Args:
-        data: Plain dicts, lists and scalars (as :meth:`Scenario.to_dict` returns, ``None`` dropped).
+        data: Plain dicts, lists and scalars (``Scenario.to_dict()`` with ``None`` dropped).
         prefix: Dotted table path of ``data`` (for nested tables; empty at the top).
 
     Returns:

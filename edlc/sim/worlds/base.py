@@ -1,5 +1,4 @@
-"""What the run loop and the rescue leaves use of a world: the :class:`World` and :class:`Terrain`
-protocols.
+"""What the run loop and the rescue leaves use of a world: the World and Terrain protocols.
 
 A run has one *terrain* (the true graph, which damage replaces; :class:`Terrain`) and one
 *world* per swarm (:class:`World`), made by :meth:`Terrain.for_swarm`. The discrete

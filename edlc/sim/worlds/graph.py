@@ -1,6 +1,7 @@
 """The discrete-time graph world: the true navigation graph, its targets, and its damage.
 
-Robots live on nodes and cross one edge per tick (the ``go`` leaf of :mod:`edlc.sim.rescue.leaves`). The
+Robots live on nodes and cross one edge per tick (the ``go`` leaf of
+:mod:`edlc.sim.rescue.leaves`). The
 world's graph is replaced, never mutated, when damage happens, so plans and recordings that hold
 the old graph stay valid.
 """
@@ -34,8 +35,7 @@ class DamageReport:
 
 
 class GraphWorld:
-    """The true world of a run (a :class:`~edlc.sim.worlds.base.Terrain` and its own
-    :class:`~edlc.sim.worlds.base.World`).
+    """The true world of a run: a :class:`~edlc.sim.worlds.base.Terrain` and its own ``World``.
 
     Args:
         graph: The initial navigation graph (home and victim sites included).

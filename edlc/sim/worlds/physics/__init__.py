@@ -4,9 +4,10 @@ Select it with ``world = "physics"`` in a scenario (``edlc simulate --world phys
 are the scenario's ``[physics]`` table (:class:`PhysicsParams`). See ``docs/physics.md``.
 
 * :mod:`~edlc.sim.worlds.physics.params`: the settings, validated.
-* :mod:`~edlc.sim.worlds.physics.space`: the pymunk space and the bulk (``pymunk.batch``) transfers.
-* :mod:`~edlc.sim.worlds.physics.world`: :class:`PhysicsTerrain` (per run), :class:`PhysicsWorld` (per
-  swarm): the ``go`` leaf, steering and arrival.
+* :mod:`~edlc.sim.worlds.physics.space`: the pymunk space and the bulk (``pymunk.batch``)
+  transfers.
+* :mod:`~edlc.sim.worlds.physics.world`: :class:`PhysicsTerrain` (per run),
+  :class:`PhysicsWorld` (per swarm): the ``go`` leaf, steering and arrival.
 """
 
 from edlc.sim.worlds.physics.params import PhysicsParams

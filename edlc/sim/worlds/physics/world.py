@@ -1,7 +1,8 @@
 """The physics world of one swarm: robots drive the graph's corridors as pymunk bodies.
 
-:class:`PhysicsTerrain` is the shared part (the :class:`~edlc.sim.worlds.graph.GraphWorld` with the true
-graph, which damage replaces, and the :class:`~edlc.sim.worlds.physics.params.PhysicsParams`);
+:class:`PhysicsTerrain` is the shared part (the :class:`~edlc.sim.worlds.graph.GraphWorld` with
+the true graph, which damage replaces, and the
+:class:`~edlc.sim.worlds.physics.params.PhysicsParams`);
 :meth:`PhysicsTerrain.for_swarm` makes one :class:`PhysicsWorld` per swarm, with its own space.
 
 A move ``go(v)`` (the ``go`` leaf, see :meth:`PhysicsWorld.go`):
@@ -33,8 +34,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from edlc.portable_math import atan2_array, cabs, cmul
 from edlc.codes import RewardKind
+from edlc.portable_math import atan2_array, cabs, cmul
 from edlc.sim.rescue.arrays import RECENT
 from edlc.sim.worlds.graph import GraphWorld
 from edlc.sim.worlds.physics.params import PhysicsParams
@@ -195,7 +196,9 @@ class PhysicsWorld:
         swarm.arrays.node[:] = nodes
 
     # -- the go action ---------------------------------------------------------------------------
-    def go(self, ctx: RescueSwarm, agents: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def go(
+        self, ctx: RescueSwarm, agents: np.ndarray, dst: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The batched ``go`` leaf for ``agents`` with candidate next nodes ``dst``.
 
         Returns per agent the status (RUNNING while driving, SUCCEEDED on arrival, FAILED for a

@@ -40,6 +40,11 @@ def _json_stream(playback: Any) -> None:
         raise typer.Exit(0) from None
 
 
+def _activity_cell(name: str) -> Callable[[Any], str]:
+    """A cell of :func:`_swarm_rows`: how many of a swarm's robots do activity ``name``."""
+    return lambda r: str(r.activity.get(name, 0))
+
+
 def _swarm_rows(view: Any, title: str) -> Any:
     """A table with one column per swarm (fits a narrow terminal for a few swarms)."""
     from rich import box
@@ -53,7 +58,7 @@ def _swarm_rows(view: Any, title: str) -> Any:
     for row in view.swarms:
         table.add_column(f"swarm {row.swarm}", justify="right")
     lines: list[tuple[str, Callable[[Any], str]]] = [("robots", lambda r: str(r.robots))]
-    lines += [(k, lambda r, k=k: str(r.activity.get(k, 0))) for k in ACTIVITY_NAMES]
+    lines += [(k, _activity_cell(k)) for k in ACTIVITY_NAMES]
     lines += [("carrying", lambda r: str(r.carrying)),
               ("reward (tick)", lambda r: f"{r.reward:,.1f}"),
               ("reward (episode)", lambda r: f"{r.episode_reward:,.1f}"),

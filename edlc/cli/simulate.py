@@ -214,7 +214,7 @@ def simulate(
     )
     console.print(
         f"next: [cyan]edlc info {result.path}[/]   [cyan]edlc replay {result.path} "
-        f"--rrd {Path(result.path).with_suffix('.rrd')}[/]"
+        f"--rrd {Path(path).with_suffix('.rrd')}[/]"
     )
 
 

@@ -68,13 +68,19 @@ class RunConfig:
             q = self.scenario.students.controller == "q"
             object.__setattr__(self, "design", load(DEFAULT_Q_DESIGN if q else DEFAULT_DESIGN))
 
+    @property
+    def tree(self) -> Tree:
+        """The design as set after construction (``design=None`` gets the bundled tree)."""
+        assert self.design is not None  # set by __post_init__
+        return self.design
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form, stored in the recording's ``edlc.run`` metadata."""
         return {
             "scenario": self.scenario.to_dict(),
             "teachers": list(self.teachers),
             "mix": self.mix,
-            "design": dump(self.design, "json"),
+            "design": dump(self.tree, "json"),
             "trace_xbt": self.trace_xbt,
             "engine": self.engine,
         }

@@ -10,7 +10,7 @@ the one function a compiled kernel replaces; the loop around it stays as it is.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +20,11 @@ from edlc.experiment.parts import Step, Swarm, build_parts
 from edlc.experiment.recording import RunRecorder
 from edlc.sim.rescue.arrays import group_of
 from edlc.teachers.base import TeacherSource
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from edlc.record import Recorder
 
 __all__ = ["Simulation"]
 
@@ -84,11 +89,11 @@ class Simulation:
             for name, t in zip(self.teacher_names, self.teachers, strict=True)
         }
 
-    def recorder(self, rec: Any) -> RunRecorder:
+    def recorder(self, rec: Recorder) -> RunRecorder:
         """The recording side of this run, writing to ``rec`` (an open ``Recorder``)."""
         return RunRecorder(rec, self.config, self.parts)
 
-    def attach(self, rec: Any) -> RunRecorder:
+    def attach(self, rec: Recorder) -> RunRecorder:
         """Write the run's attachments and the initial graph; the recorder to :meth:`play` into."""
         recorder = self.recorder(rec)
         recorder.attach()
@@ -97,7 +102,7 @@ class Simulation:
     # -- playing --------------------------------------------------------------------------------
     def play(
         self,
-        rec: RunRecorder | Any,
+        rec: RunRecorder | Recorder | None,
         progress: Callable[[EpisodeResult], None] | None,
     ) -> None:
         """Play every episode.
@@ -187,7 +192,7 @@ class Simulation:
         if progress is not None:
             progress(result)
 
-    def result(self, path: Any, wall: float) -> RunResult:
+    def result(self, path: Path | None, wall: float) -> RunResult:
         """The :class:`~edlc.experiment.RunResult` of the played run."""
         sc = self.config.scenario
         ticks = len(self.episodes) * sc.ticks

@@ -10,7 +10,6 @@ tracer an engine reports to when the run records ``/xbt/trace``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -23,8 +22,8 @@ from edlc.teachers.base import Teacher, TeacherSource
 from edlc.teachers.channel import Channel
 from edlc.teachers.factory import build_teacher
 from edlc.teachers.school import School
-from edlc.xbt.engines import make_evaluator
-from edlc.xbt.nodes import node_ids
+from edlc.xbt.engines import Engine, make_evaluator
+from edlc.xbt.nodes import Status, node_ids
 
 __all__ = ["RESCUE_AUTO_THRESHOLD", "RunParts", "Step", "Swarm", "TickTracer", "build_parts"]
 
@@ -50,7 +49,7 @@ class TickTracer:
         """Keep one node call."""
         self._parts.append((self._index[node_id], agents.copy(), status.copy(), reward.copy()))
 
-    def record(self, agent: int, node_id: str, status: Any, reward: float) -> None:
+    def record(self, agent: int, node_id: str, status: Status, reward: float) -> None:
         """Keep one visit (reference engine)."""
         self._parts.append(
             (self._index[node_id], np.array([agent]), np.array([int(status)]), np.array([reward]))
@@ -90,7 +89,7 @@ class Swarm:
         robots: RescueSwarm,
         world: World,
         school: School,
-        ticker: Any,
+        ticker: Engine,
         global_teacher: np.ndarray,
         tracer: TickTracer | None,
     ) -> None:
@@ -168,7 +167,7 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
     seeds = RunSeeds.of(sc, len(groups))
     world = GraphWorld(sc.generate_graph(np.random.default_rng(seeds.world_graph)))
     teacher_map = sc.teacher_map.apply(world.graph, np.random.default_rng(seeds.teacher_map))
-    decisions = decision_node_ids(config.design)
+    decisions = decision_node_ids(config.tree)
     teachers = [
         build_teacher(
             spec,
@@ -181,7 +180,7 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
         )
         for spec in config.teachers
     ]
-    ids = node_ids(config.design.root)
+    ids = node_ids(config.tree.root)
     if sc.world == "physics":
         from edlc.sim.worlds.physics import PhysicsTerrain  # pymunk only when asked for
 
@@ -215,8 +214,8 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
             explore=sc.students.explore,
         )
         tracer = TickTracer(ids) if config.trace_xbt else None
-        ticker = make_evaluator(
-            config.design.root,
+        ticker: Engine = make_evaluator(
+            config.tree.root,
             leaf_registry(go=swarm_world.go_leaves()),
             sc.robots,
             np.random.default_rng(swarm_seeds.xbt),

@@ -9,7 +9,7 @@ swarm (:meth:`~RunRecorder.tick`): the swarm state, poses, reward events, messag
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,11 @@ from edlc.experiment.config import RunConfig
 from edlc.experiment.parts import RunParts, Step, Swarm
 from edlc.sim.rescue.samples import Samples
 from edlc.teachers.artifacts import teacher_to_artifact
+
+if TYPE_CHECKING:
+    from edlc.record import Recorder
+    from edlc.sim.graph import NavGraph
+    from edlc.sim.worlds.graph import DamageReport
 
 __all__ = ["RunRecorder"]
 
@@ -33,11 +38,11 @@ class RunRecorder:
         parts: The run's parts (world, teachers, names).
     """
 
-    def __init__(self, rec: Any, config: RunConfig, parts: RunParts) -> None:
+    def __init__(self, rec: Recorder, config: RunConfig, parts: RunParts) -> None:
         self.rec = rec
         self.config = config
         self.parts = parts
-        self._serials: dict[int, Any] = {}
+        self._serials: dict[int, NavGraph] = {}
 
     def attach(self) -> None:
         """Write the run's attachments (scenario, design, teacher artifacts) and the first graph."""
@@ -67,7 +72,7 @@ class RunRecorder:
             victim_sites=g.sites,
         )
 
-    def damage(self, tick: int, episode: int, kind: str, report: Any) -> None:
+    def damage(self, tick: int, episode: int, kind: str, report: DamageReport) -> None:
         """The damaged graph on ``/world/graph``, then the event on ``/world/events``."""
         self.graph(tick, episode, "damage")
         self.rec.world_event(

@@ -11,12 +11,15 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 from edlc.experiment.config import EpisodeResult, RunConfig, RunInterrupted, RunResult
 from edlc.experiment.loop import Simulation
 from edlc.teachers.base import TeacherSource
 from edlc.xbt.io import digest
+
+if TYPE_CHECKING:
+    from edlc.record import Recorder
 
 __all__ = ["run"]
 
@@ -60,22 +63,25 @@ def run(
         return sim.result(None, time.perf_counter() - started)
     from edlc.record import Recorder
 
-    recorder_args = {
-        "dt_ns": sim.dt_ns,
-        "config": config.to_dict(),
-        "seed": config.scenario.seed,
-        "teacher_versions": sim.teacher_versions(),
-        "design_digest": digest(config.design),
-        "flush_every_ticks": flush_every_ticks,
-    }
+    def open_recorder(target: Path | BinaryIO) -> Recorder:
+        return Recorder(
+            target,
+            dt_ns=sim.dt_ns,
+            config=config.to_dict(),
+            seed=config.scenario.seed,
+            teacher_versions=sim.teacher_versions(),
+            design_digest=digest(config.tree),
+            flush_every_ticks=flush_every_ticks,
+        )
+
     if not isinstance(out, str | os.PathLike):
-        with Recorder(out, **recorder_args) as rec:
+        with open_recorder(out) as rec:
             sim.play(sim.attach(rec), progress)
         return sim.result(None, time.perf_counter() - started)
     final, partial = _output_paths(Path(out))
     final.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with Recorder(partial, **recorder_args) as rec:
+        with open_recorder(partial) as rec:
             sim.play(sim.attach(rec), progress)
     except KeyboardInterrupt:
         raise RunInterrupted(

@@ -72,15 +72,14 @@ def iter_messages(data: bytes | Path) -> Iterator[tuple[str, str, int, bytes]]:
 
 
 def _decode(schema: str, payload: bytes) -> Any:
+    from mcap.records import Message, Schema
+
     from edlc.record.decode import decode_messages
 
-    class _Schema:  # the minimum decode_messages needs for our own and Foxglove schemas
-        name = schema
-
-    class _Msg:
-        data = payload
-
-    return decode_messages(_Schema, "protobuf", [_Msg])[0]  # type: ignore[arg-type]
+    # The minimum decode_messages needs for our own and Foxglove schemas: the name and the bytes.
+    record = Schema(id=0, data=b"", encoding="protobuf", name=schema)
+    message = Message(channel_id=0, log_time=0, data=payload, publish_time=0, sequence=0)
+    return decode_messages(record, "protobuf", [message])[0]
 
 
 def _field_difference(a: Any, b: Any) -> tuple[str, int | None, str]:
@@ -114,7 +113,7 @@ def first_difference(
     Returns:
         ``(difference or None, messages compared, ticks seen)``.
     """
-    count, ticks = 0, set()
+    count, ticks = 0, set[int]()
     left, right = iter_messages(recorded), iter_messages(replayed)
     sentinel = ("", "", -1, b"")
     while True:

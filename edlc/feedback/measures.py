@@ -71,6 +71,7 @@ def damage_events(
     elif scenario:
         episodes = int(scenario.get("episodes") or 0)
         for event in scenario.get("damage") or ():
+            afters: Sequence[int]
             if event.get("every"):
                 afters = range(int(event["every"]), episodes, int(event["every"]))
                 kind = "periodic"

@@ -21,7 +21,7 @@ def _finite(values: list[float]) -> list[float | None]:
     return [v if math.isfinite(v) else None for v in values]
 
 
-def _point_columns(cloud: Any) -> dict[str, list[float]]:
+def _point_columns(cloud: Any) -> dict[str, list[float | None]]:
     kinds = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
     fields = [f for f in cloud.fields if f.type in kinds]
     if not fields or cloud.point_stride <= 0:

@@ -68,11 +68,7 @@ def build_teacher(
     Raises:
         TeacherError: An unknown kind, or a ``name@ref`` spec without a ``source``.
     """
-    common = {
-        "pickup_reward": pickup_reward,
-        "dropoff_reward": dropoff_reward,
-        "decision_ids": tuple(decision_ids),
-    }
+    decisions = tuple(decision_ids)
     if "@" in spec:
         if source is None:
             raise TeacherError(
@@ -80,11 +76,30 @@ def build_teacher(
             )
         return source.load_teacher(spec)
     if spec == "oracle":
-        return OracleTeacher(true_graph, name="oracle", **common)
+        return OracleTeacher(
+            true_graph,
+            name="oracle",
+            pickup_reward=pickup_reward,
+            dropoff_reward=dropoff_reward,
+            decision_ids=decisions,
+        )
     if spec in SCHEDULES:
-        return DPTeacher(teacher_map, name=spec, schedule=SCHEDULES[spec], **common)
+        return DPTeacher(
+            teacher_map,
+            name=spec,
+            schedule=SCHEDULES[spec],
+            pickup_reward=pickup_reward,
+            dropoff_reward=dropoff_reward,
+            decision_ids=decisions,
+        )
     if spec == "braggart":
-        return BraggartTeacher(true_graph, name="braggart", **common)
+        return BraggartTeacher(
+            true_graph,
+            name="braggart",
+            pickup_reward=pickup_reward,
+            dropoff_reward=dropoff_reward,
+            decision_ids=decisions,
+        )
     known = ", ".join(TEACHER_KINDS)
     raise TeacherError(
         f"unknown teacher {spec!r} (known: {known}; or NAME@VERSION from the registry)"

@@ -117,7 +117,7 @@ def check_determinism(
     from edlc.experiment import RunConfig, run
     from edlc.sim.scenario import load_scenario
 
-    spec = None
+    spec: dict[str, Any] | None = None
     if not isinstance(config, RunConfig):
         spec = {"scenario": str(config), "overrides": dict(overrides or {}),
                 "teachers": list(teachers)}

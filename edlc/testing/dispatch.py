@@ -45,8 +45,10 @@ class DispatchVariant:
 
 def active_targets() -> list[str]:
     """Numpy's dispatch targets that this process's CPU (as numpy sees it now) supports."""
-    from numpy._core import _multiarray_umath as umath
+    import importlib
 
+    # numpy's stubs do not declare this private module; it has the CPU feature tables.
+    umath = importlib.import_module("numpy._core._multiarray_umath")
     features = umath.__cpu_features__
     return [t for t in umath.__cpu_dispatch__ if features.get(t, False)]
 

@@ -1,14 +1,14 @@
 """Composites, py_trees style: scripted children, the expected (status, reward) at every tick.
 
 Each table runs on the reference interpreter and (with identical agents) on the batched evaluator
-(:func:`xbt_scripted.run_both`). Scripts do not cycle: a leaf ticked more often than scripted fails
+(:func:`edlc.testing.scripted.run_both`). Scripts do not cycle: a leaf ticked more often than scripted fails
 the test, so the tables also pin down which children are (not) re-ticked.
 """
 
 from __future__ import annotations
 
 import pytest
-from xbt_scripted import run_both
+from edlc.testing.scripted import run_both
 
 from edlc.xbt.nodes import (
     Action,
@@ -135,7 +135,7 @@ def test_q_choice_orders_by_q_and_learns_from_each_candidates_whole_run():
 
 
 def test_q_choice_q_values_after_the_table_above():
-    from xbt_scripted import ScriptWorld, leaf_roles, registry_for
+    from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 
     from edlc.xbt.reference import Interpreter
 

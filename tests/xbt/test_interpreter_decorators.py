@@ -1,11 +1,11 @@
 """Decorators, py_trees style: scripted child, expected (status, reward) at every tick.
 
-Run on both engines (see :func:`xbt_scripted.run_both`); scripts do not cycle.
+Run on both engines (see :func:`edlc.testing.scripted.run_both`); scripts do not cycle.
 """
 
 from __future__ import annotations
 
-from xbt_scripted import run_both
+from edlc.testing.scripted import run_both
 
 from edlc.xbt.nodes import (
     Action,

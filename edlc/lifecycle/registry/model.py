@@ -202,7 +202,7 @@ class RunRef:
         if isinstance(value, RunRef):
             return value
         try:
-            return cls(value["path"], value["sha256"], tuple(value["tick_range"]))  # type: ignore[arg-type]
+            return cls(value["path"], value["sha256"], tuple(value["tick_range"]))
         except (KeyError, TypeError):
             raise SpecError("a training run needs path, sha256 and tick_range [a, b]") from None
 

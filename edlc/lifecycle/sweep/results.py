@@ -135,11 +135,12 @@ def _hashable(value: Any) -> str:
 
 
 def _stats(group: pd.DataFrame, metric_cols: Sequence[str]) -> dict[str, float]:
+    import numpy as np
     from scipy import stats
 
     out: dict[str, float] = {}
     for col in metric_cols:
-        data = group[col].dropna().to_numpy(dtype=float) if col in group else []
+        data = group[col].dropna().to_numpy(dtype=float) if col in group else np.empty(0)
         n = len(data)
         mean = float(data.mean()) if n else math.nan
         std = float(data.std(ddof=1)) if n > 1 else math.nan

@@ -8,7 +8,7 @@ One ``send_columns`` call per entity, partitioned per tick; timelines ``tick`` a
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -67,7 +67,7 @@ class _Logger:
         return [self.rr.TimeColumn("tick", sequence=ticks),
                 self.rr.TimeColumn("sim_time", duration=sim)]
 
-    def send(self, entity: str, ticks: Any, columns: Sequence[Any]) -> None:
+    def send(self, entity: str, ticks: Any, columns: Iterable[Any]) -> None:
         if len(ticks) == 0:
             return
         self.rec.send_columns(entity, indexes=self.times(ticks), columns=columns)
@@ -128,7 +128,8 @@ def _graph(log: _Logger, run: Run, carry: bool) -> tuple[pd.DataFrame | None, fl
     extent = float(max(np.ptp(nodes["x"]), np.ptp(nodes["y"]), 1.0))
     radius = extent / 120
     ticks = np.unique(nodes["tick"].to_numpy())
-    strips, lengths, counts = [], [], {"nodes": [], "home": [], "victims": []}
+    strips, lengths = [], []
+    counts: dict[str, list[int]] = {"nodes": [], "home": [], "victims": []}
     pts: dict[str, list[np.ndarray]] = {"nodes": [], "home": [], "victims": []}
     labels: dict[str, list[str]] = {"home": [], "victims": []}
     for tick in ticks:

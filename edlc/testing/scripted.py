@@ -1,4 +1,6 @@
-"""Scripted leaves for XBT engine tests: every leaf replays a per-agent script, call after call.
+"""Scripted leaves for XBT engine tests: every leaf replays a per-agent script.
+
+Shipped like ``py_trees.tests``, so users can tick-table their own trees on both engines.
 
 A :class:`ScriptWorld` is both a :class:`~edlc.xbt.state.BatchedContext` (for the batched
 evaluator) and the home of per-agent views (:class:`AgentView`, the reference states). Each leaf
@@ -201,13 +203,16 @@ class ScriptWorld:
         return col % length
 
     def act(self, name: str, agents: np.ndarray, args: Any = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The next scripted ``(status, reward)`` of an action leaf for these agents."""
         col = self._cols(name, agents, args)
         return self.status[name][agents, col], self.reward[name][agents, col]
 
     def test(self, name: str, agents: np.ndarray, args: Any = 0) -> np.ndarray:
+        """The next scripted truth value of a condition leaf for these agents."""
         return self.truth[name][agents, self._cols(name, agents, args)]
 
     def generate(self, name: str, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The next scripted candidate lists of a generator leaf (CSR offsets, values)."""
         values, counts = self.cands[name]
         col = self._cols(name, agents)
         c = counts[agents, col]
@@ -216,6 +221,7 @@ class ScriptWorld:
         return offsets, np.concatenate(flat).astype(np.int64) if flat else np.zeros(0, np.int64)
 
     def key(self, name: str, agents: np.ndarray) -> np.ndarray:
+        """The next scripted q_choice key for these agents."""
         return self.keys[name][agents, self._cols(name, agents)]
 
 
@@ -236,6 +242,7 @@ class AgentView:
         self.world, self.i = world, i
 
     def virtual(self) -> AgentView:
+        """This agent's view of a virtual copy of the world (its scripts do not advance)."""
         return AgentView(self.world.virtual(), self.i)
 
 
@@ -294,9 +301,14 @@ def run_both(
     n_batched: int = 3,
     seed: int | None = None,
 ) -> tuple[list[tuple[Status, float]], ScriptWorld]:
-    """Tick ``tree`` with the reference interpreter (one agent) and the batched evaluator
-    (``n_batched`` agents with the same scripts; 1 when ``seed`` is given); assert they agree;
-    return the reference ``(status, reward)`` per tick and the reference world."""
+    """Tick ``tree`` on both engines with scripted leaves; assert they agree tick by tick.
+
+    The reference interpreter runs one agent, the batched evaluator ``n_batched`` agents with the
+    same scripts (1 when ``seed`` is given, so both draw the same random block).
+
+    Returns:
+        The reference ``(status, reward)`` per tick and the reference world.
+    """
     from edlc.xbt.batched import BatchedEvaluator
     from edlc.xbt.reference import Interpreter
 

@@ -1,6 +1,6 @@
 """Batched vs reference XBT ticking on a rescue-shaped world: robot-ticks per second.
 
-The tree is the rescue robot of the seed paper (Fig. 1/2, ``datasets/xbt/rescue.json``, 17 nodes):
+The tree is the rescue robot of the seed paper (Fig. 1/2, ``edlc/data/xbt/rescue.json``, 17 nodes):
 a choice of four guarded branches (home: hand in + drop off; rescue: pick up; return: target home
 + move; explore: target a victim site + move), ``move`` an external choice over the edges out of
 the robot's node (a CSR graph, ~5 out-edges per node), best next hop first. The world is a
@@ -43,7 +43,7 @@ S, F, R = int(Status.SUCCEEDED), int(Status.FAILED), int(Status.RUNNING)
 
 
 def rescue_tree() -> Choice:
-    """The rescue robot (same shape as ``datasets/xbt/rescue.json``)."""
+    """The rescue robot (same shape as ``edlc/data/xbt/rescue.json``)."""
     move = ExternalChoice("candidate_edges", Action("go"), name="move")
     return Choice(
         (

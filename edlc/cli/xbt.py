@@ -19,8 +19,8 @@ __all__ = ["register", "xbt_app"]
 XBT_HELP = (
     "Show and check Extended Behaviour Tree (XBT) files (JSON or TOML).\n\n"
     "[bold]Examples[/bold]\n\n"
-    "  [cyan]edlc xbt show datasets/xbt/rescue.json[/cyan]   the tree, one node per line\n\n"
-    "  [cyan]edlc xbt show datasets/xbt/rescue.json -f dot | dot -Tsvg > rescue.svg[/cyan]\n\n"
+    "  [cyan]edlc xbt show rescue[/cyan]   the tree, one node per line\n\n"
+    "  [cyan]edlc xbt show rescue -f dot | dot -Tsvg > rescue.svg[/cyan]\n\n"
     "  [cyan]edlc xbt check my-tree.toml --world graph[/cyan]   structure + leaf names\n\n"
     "  [cyan]edlc xbt leaves --world graph[/cyan]   the leaf names a world provides"
 )
@@ -45,7 +45,12 @@ class ShowFormat(enum.StrEnum):
 
 
 FileArg = Annotated[
-    Path, typer.Argument(help="Tree file: .json or .toml.", show_default=False, dir_okay=False)
+    Path,
+    typer.Argument(
+        help="Tree file (.json or .toml), or a bundled design: rescue, rescue-q.",
+        show_default=False,
+        dir_okay=False,
+    ),
 ]
 WorldOpt = Annotated[
     str | None,
@@ -88,16 +93,16 @@ def show(
 
     [bold]Examples[/bold]
 
-      [cyan]edlc xbt show datasets/xbt/rescue.json[/cyan]
+      [cyan]edlc xbt show rescue[/cyan]
 
-      [cyan]edlc xbt show datasets/xbt/rescue.json --format scel[/cyan]
+      [cyan]edlc xbt show rescue --format scel[/cyan]
 
-      [cyan]edlc xbt show datasets/xbt/rescue.json -f toml -o rescue.toml[/cyan]   convert
+      [cyan]edlc xbt show rescue -f toml -o rescue.toml[/cyan]   convert
     """
     from edlc.xbt.io import load
     from edlc.xbt.render import render
 
-    tree = load(file)
+    tree = load(_design(file))
     text = render(tree, fmt.value, unicode=not plain, ids=ids)
     if output is None:
         typer.echo(text, nl=False)
@@ -115,7 +120,7 @@ def check(file: FileArg, world: WorldOpt = None) -> None:
 
     [bold]Examples[/bold]
 
-      [cyan]edlc xbt check datasets/xbt/rescue.json --world graph[/cyan]
+      [cyan]edlc xbt check rescue --world graph[/cyan]
 
       [cyan]edlc xbt check my-tree.toml[/cyan]   structure only
     """
@@ -124,7 +129,7 @@ def check(file: FileArg, world: WorldOpt = None) -> None:
     from edlc.xbt.check import tree_stats
     from edlc.xbt.io import load
 
-    tree = load(file)
+    tree = load(_design(file))
     registry = world_registry(world) if world is not None else None
     problems = check_tree(tree, registry)
     if problems:
@@ -158,3 +163,12 @@ def leaves(world: WorldOpt = None) -> None:
 def register(app: typer.Typer) -> None:
     """Add the ``xbt`` command group to the ``edlc`` application."""
     app.add_typer(xbt_app, name="xbt", help=XBT_HELP)
+
+
+def _design(file: Path) -> Path:
+    """A tree file, or the bundled design of that name (``rescue``, ``rescue-q``)."""
+    from edlc.experiment.config import BUNDLED_DESIGNS
+
+    if not file.exists() and str(file) in BUNDLED_DESIGNS:
+        return BUNDLED_DESIGNS[str(file)]
+    return file

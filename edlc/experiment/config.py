@@ -25,6 +25,7 @@ __all__ = [
     "DEFAULT_Q_DESIGN",
     "EpisodeResult",
     "RunConfig",
+    "BUNDLED_DESIGNS",
     "RunInterrupted",
     "RunResult",
     "decision_node_ids",
@@ -33,9 +34,11 @@ __all__ = [
 
 _DATA = Path(__file__).parent.parent / "data" / "xbt"
 DEFAULT_DESIGN = _DATA / "rescue.json"
-"""The bundled rescue robot XBT (the same file as ``datasets/xbt/rescue.json``)."""
+"""The bundled rescue robot XBT (Fig. 1/2; ``edlc xbt show rescue``)."""
 DEFAULT_Q_DESIGN = _DATA / "rescue-q.json"
-"""The rescue robot with an RL(Q) move node (``students.controller = "q"``)."""
+"""The rescue robot with an RL(Q) move node (``students.controller = "q"``; ``rescue-q``)."""
+BUNDLED_DESIGNS = {"rescue": DEFAULT_DESIGN, "rescue-q": DEFAULT_Q_DESIGN}
+"""The designs shipped in the package, by the name the CLI accepts instead of a path."""
 
 
 class RunInterrupted(EdlcError):

@@ -20,13 +20,19 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from edlc.errors import EdlcError
 from edlc.teachers.artifacts import teacher_from_artifact, teacher_to_artifact
 from edlc.teachers.attached import AttachedTeachers
+
+if TYPE_CHECKING:
+    from edlc.record.reader import Run
+    from edlc.sim.graph import NavGraph
+    from edlc.sim.rescue.samples import Samples
+    from edlc.teachers.base import Teacher
 
 __all__ = ["RetrainError", "RetrainResult", "TrainingRun", "retrain"]
 
@@ -57,8 +63,8 @@ class TrainingRun:
 class RetrainResult:
     """The retrained teacher and what changed."""
 
-    teacher: Any
-    parent: Any
+    teacher: Teacher
+    parent: Teacher
     parent_version: str | None
     runs: list[TrainingRun]
     samples: int
@@ -75,11 +81,11 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _copy(teacher: Any) -> Any:
+def _copy(teacher: Teacher) -> Teacher:
     return teacher_from_artifact(teacher_to_artifact(teacher)[0])
 
 
-def _parent_from_run(run: Any, name: str) -> tuple[Any, str | None]:
+def _parent_from_run(run: Run, name: str) -> tuple[Teacher, str | None]:
     """The teacher ``name`` as the run started it, and its registry version if it had one."""
     specs = list(run.info.config.get("teachers", []))
     attached = AttachedTeachers(run.attachments)
@@ -93,7 +99,7 @@ def _parent_from_run(run: Any, name: str) -> tuple[Any, str | None]:
     raise RetrainError(f"{run.path}: no teacher named {name!r} in the run (teachers: {known})")
 
 
-def _changes(parent: Any, new: Any) -> dict[str, Any]:
+def _changes(parent: Teacher, new: Teacher) -> dict[str, Any]:
     old_model, new_model = parent.model, new.model
     old_keys, new_keys = old_model.keys, new_model.keys
     common, ia, ib = np.intersect1d(old_keys, new_keys, assume_unique=True, return_indices=True)
@@ -111,7 +117,9 @@ def _changes(parent: Any, new: Any) -> dict[str, Any]:
     }
 
 
-def _evaluation(parent: Any, new: Any, samples: Any, world: Any | None) -> dict[str, Any]:
+def _evaluation(
+    parent: Teacher, new: Teacher, samples: Samples, world: NavGraph | None
+) -> dict[str, Any]:
     from edlc.teachers.dp import prediction_error
 
     moves = samples.select(~samples.failed)
@@ -136,14 +144,14 @@ def _evaluation(parent: Any, new: Any, samples: Any, world: Any | None) -> dict[
     return out
 
 
-def _episodes(run: Any) -> int:
+def _episodes(run: Run) -> int:
     """The last episode a run completed (its last ``/episodes`` summary; 0 without any)."""
     if "/episodes" not in run.topics or not run.topics["/episodes"].count:
         return 0
     return int(run.frame("/episodes")["episode"].max())
 
 
-def _true_world_at_end(run: Any) -> Any:
+def _true_world_at_end(run: Run) -> NavGraph | None:
     """The real graph at the end of a run (its last ``/world/graph`` snapshot)."""
     from edlc.sim.graph import NavGraph
 
@@ -166,7 +174,7 @@ def retrain(
     paths: list[str | Path],
     teacher: str,
     *,
-    parent: Any = None,
+    parent: Teacher | None = None,
     parent_version: str | None = None,
 ) -> RetrainResult:
     """Retrain teacher ``teacher`` from the samples recorded in ``paths``.
@@ -194,7 +202,7 @@ def retrain(
         raise RetrainError(f"teacher {teacher!r} ({parent.state_dict()['kind']}) does not learn")
     new = _copy(parent)
     training: list[TrainingRun] = []
-    batches: list[Any] = []
+    batches: list[Samples] = []
     folded = 0
     for path, run in zip(paths, runs, strict=True):
         if "/samples" not in run.topics:

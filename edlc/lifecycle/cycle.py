@@ -21,10 +21,17 @@ written as JSON next to the runs.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from edlc.experiment import RunResult
+    from edlc.lifecycle.registry import Registry
+    from edlc.sim.scenario import Scenario
+    from edlc.teachers.base import TeacherSource
 
 __all__ = ["Iteration", "run_cycle"]
 
@@ -50,14 +57,16 @@ def _mean(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else float("nan")
 
 
-def _simulate(scenario: Any, spec: str, registry: Any, out: Path | None) -> Any:
+def _simulate(
+    scenario: Scenario, spec: str, registry: TeacherSource, out: Path | None
+) -> RunResult:
     from edlc.experiment import RunConfig, run
 
     return run(RunConfig(scenario=scenario, teachers=(spec,)), out, registry=registry)
 
 
 def run_cycle(
-    scenario: Any,
+    scenario: Scenario,
     *,
     teacher: str = "dp",
     kind: str = "dp",
@@ -65,7 +74,7 @@ def run_cycle(
     gate: bool = False,
     eval_episodes: int = 5,
     early: int = 5,
-    registry: Any = None,
+    registry: Registry | str | os.PathLike[str] | None = None,
     out_dir: Path = Path("runs/cycle"),
     progress: Callable[[Iteration], None] | None = None,
 ) -> list[Iteration]:

@@ -13,6 +13,7 @@ from edlc.xbt.io import load
 
 ROOT = Path(__file__).resolve().parents[2]
 DATASETS = ROOT / "datasets" / "xbt"
+BUNDLED = ROOT / "edlc" / "data" / "xbt"  # the only copy of the designs
 RESCUE_NAMES = {
     ("condition", "at_home"),
     ("condition", "carrying"),
@@ -41,7 +42,7 @@ def test_the_graph_world_registers_exactly_the_documented_names_in_both_forms() 
 
 @pytest.mark.parametrize("name", ["rescue.json", "rescue.toml", "rescue-q.json"])
 def test_rescue_trees_check_clean_against_the_graph_world(name: str) -> None:
-    assert check(load(DATASETS / name), world_registry("graph")) == []
+    assert check(load((DATASETS if name.endswith(".toml") else BUNDLED) / name), world_registry("graph")) == []
 
 
 def test_unknown_world() -> None:

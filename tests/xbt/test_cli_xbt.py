@@ -14,7 +14,7 @@ from edlc.xbt.io import load
 from edlc.xbt.render import render_text
 
 ROOT = Path(__file__).resolve().parents[2]
-RESCUE = ROOT / "datasets" / "xbt" / "rescue.json"
+RESCUE = ROOT / "edlc" / "data" / "xbt" / "rescue.json"
 DATA = Path(__file__).resolve().parent / "data"
 
 runner = CliRunner()
@@ -73,7 +73,8 @@ def test_show_plain_no_ids_and_output_file(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("name", ["rescue.json", "rescue.toml", "rescue-q.json"])
 def test_check_ok(name: str) -> None:
-    path = ROOT / "datasets" / "xbt" / name
+    folder = ("datasets" if name.endswith(".toml") else "edlc/data") + "/xbt"
+    path = ROOT / folder / name
     result = run("check", str(path), "--world", "graph")
     assert result.exit_code == 0, result.output
     assert result.stdout == f"ok: {path}: 17 nodes, 7 leaves\n"
@@ -154,3 +155,10 @@ def test_help_has_examples() -> None:
         result = run(*args)
         assert result.exit_code == 0
         assert "edlc xbt" in result.stdout and "Examples" in result.stdout
+
+
+@pytest.mark.parametrize("name", ["rescue", "rescue-q"])
+def test_bundled_designs_are_taken_by_name(name):
+    result = runner.invoke(app, ["xbt", "check", name, "--world", "graph"])
+    assert result.exit_code == 0, result.output
+    assert f"ok: {name}" in result.output

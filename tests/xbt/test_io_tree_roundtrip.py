@@ -26,6 +26,7 @@ from edlc.xbt.nodes import (
 )
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets" / "xbt"
+BUNDLED = Path(__file__).resolve().parents[2] / "edlc" / "data" / "xbt"  # the only copy
 CANONICAL = ["rescue.json", "rescue.toml", "rescue-q.json"]
 
 
@@ -56,14 +57,14 @@ def rescue_root(move: Node) -> Choice:
 
 @pytest.mark.parametrize("name", CANONICAL)
 def test_canonical_files_dump_back_identically(name: str) -> None:
-    path = DATASETS / name
+    path = (DATASETS if name.endswith(".toml") else BUNDLED) / name
     tree = load(path)
     assert dump(tree, "toml" if name.endswith(".toml") else "json") == path.read_text()
 
 
 def test_rescue_tree_is_fig_1() -> None:
     move = ExternalChoice(name="move", generate="candidate_edges", child=Action(leaf="go"))
-    tree = load(DATASETS / "rescue.json")
+    tree = load(BUNDLED / "rescue.json")
     assert tree.root == rescue_root(move)
     assert tree.name == "rescue"
     assert load(DATASETS / "rescue.toml") == tree
@@ -83,13 +84,13 @@ def test_rescue_q_differs_only_in_move() -> None:
         name="move", generate="candidate_edges", key="node_target", epsilon=0.05,
         child=Action("go_learn"),
     )
-    tree = load(DATASETS / "rescue-q.json")
+    tree = load(BUNDLED / "rescue-q.json")
     assert tree.root == rescue_root(move)
-    assert node_ids(tree.root) == node_ids(load(DATASETS / "rescue.json").root)
+    assert node_ids(tree.root) == node_ids(load(BUNDLED / "rescue.json").root)
 
 
 def test_json_and_toml_forms_are_valid_for_their_parsers() -> None:
-    tree = load(DATASETS / "rescue-q.json")
+    tree = load(BUNDLED / "rescue-q.json")
     assert json.loads(dump(tree, "json"))["root"]["name"] == "rescue-robot"
     assert tomllib.loads(dump(tree, "toml"))["root"]["children"][3]["name"] == "explore"
 
@@ -146,7 +147,7 @@ def test_optional_q_fields_take_the_class_defaults() -> None:
 
 
 def test_load_accepts_paths_str_paths_and_text(tmp_path: Path) -> None:
-    tree = load(DATASETS / "rescue.json")
+    tree = load(BUNDLED / "rescue.json")
     target = tmp_path / "copy.toml"
     save(tree, target)
     assert target.read_text().startswith("xbt = 1\n")
@@ -156,9 +157,9 @@ def test_load_accepts_paths_str_paths_and_text(tmp_path: Path) -> None:
 
 
 def test_digest_ignores_document_metadata_but_not_structure() -> None:
-    tree = load(DATASETS / "rescue.json")
+    tree = load(BUNDLED / "rescue.json")
     assert digest(tree) == digest(Tree(tree.root, name="other"))
-    assert digest(tree) != digest(load(DATASETS / "rescue-q.json"))
+    assert digest(tree) != digest(load(BUNDLED / "rescue-q.json"))
 
 
 def test_dump_rejects_unknown_formats_and_foreign_nodes() -> None:

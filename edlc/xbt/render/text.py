@@ -1,6 +1,6 @@
 """The tree as text: one node per line, box-drawing branches, an aligned column of node ids.
 
-Example (``render_text(load("datasets/xbt/rescue.json"))``, first lines)::
+Example (``render_text(load("edlc/data/xbt/rescue.json"))``, first lines)::
 
     choice                                       rescue-robot
     ├── when at_home                             rescue-robot/home

@@ -27,12 +27,15 @@ from edlc.xbt.nodes import Status, node_ids
 
 __all__ = ["RESCUE_AUTO_THRESHOLD", "RunParts", "Step", "Swarm", "TickTracer", "build_parts"]
 
-RESCUE_AUTO_THRESHOLD = 8
+RESCUE_AUTO_THRESHOLD = 32
 """Swarm size from which ``engine="auto"`` ticks the rescue tree with the batched evaluator.
 
-The rescue leaves' reference forms run numpy on one-element arrays (~110-150 us per robot-tick),
-so the batched evaluator wins from about 6-8 robots on (measured: 0.79 vs 0.88 ms per tick at 8
-robots, 1.06 vs 4.7 ms at 50), far earlier than the engine's generic threshold."""
+The rescue leaves' reference forms (``edlc/sim/rescue/reference.py``) are plain Python on one robot
+(~60-100 us per robot-tick, the whole tick included); the batched evaluator costs ~2-3 ms per tick
+at small sizes whatever the count. Measured (graph world, ``small`` scenario, a DP teacher, CPU
+time per tick, best of 5): 4 robots 0.60 ms reference vs 1.90 ms batched, 16: 1.60 vs 2.94,
+24: 2.29 vs 2.48, 32: 2.94 vs 2.91, 48: 3.90 vs 3.09; so the batched evaluator is faster from
+about 32 robots on."""
 
 
 class TickTracer:

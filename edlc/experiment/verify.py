@@ -13,13 +13,16 @@ import io
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from edlc.errors import EdlcError
 from edlc.experiment.config import RunConfig
 from edlc.experiment.run import run
 from edlc.teachers.attached import AttachedTeachers
 from edlc.teachers.base import TeacherSource
+
+if TYPE_CHECKING:
+    from edlc.record.reader import Run
 
 __all__ = ["Difference", "VerifyResult", "first_difference", "iter_messages", "verify_run"]
 
@@ -171,7 +174,7 @@ def verify_run(path: str | Path) -> VerifyResult:
     return VerifyResult(ticks=ticks, messages=messages, difference=difference)
 
 
-def _artifact_registry(recorded: Any) -> TeacherSource | None:
+def _artifact_registry(recorded: Run) -> TeacherSource | None:
     """A teacher source over the teacher artifacts attached to the recording (if any)."""
     attached = {n: a for n, a in recorded.attachments.items() if n.startswith("teachers/")}
     if not attached:

@@ -64,7 +64,8 @@ def leaf_roles(tree: Node) -> dict[str, str]:
     for _, node in iter_nodes(tree):
         if isinstance(node, ExternalChoice | QChoice):
             child = node.child
-            put(child.leaf, ACTION_ARG if isinstance(child, Action) else CONDITION_ARG)  # type: ignore[union-attr]
+            assert isinstance(child, Action | Condition), "a choice template is a leaf"
+            put(child.leaf, ACTION_ARG if isinstance(child, Action) else CONDITION_ARG)
             put(node.generate, GENERATOR)
             if isinstance(node, QChoice):
                 put(node.key, KEY)

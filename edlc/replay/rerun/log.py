@@ -8,7 +8,7 @@ One ``send_columns`` call per entity, partitioned per tick; timelines ``tick`` a
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np

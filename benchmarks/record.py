@@ -40,8 +40,10 @@ def _arrays(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
 def _write(path: Path, robots: int, ticks: int, what: str) -> float:
     rng = np.random.default_rng(0)  # fresh data every tick (realistic compression), made up front
     frames = [_arrays(rng, robots) for _ in range(ticks)]
-    xy = [(rng.integers(0, 500, robots).astype(float), rng.integers(0, 500, robots).astype(float))
-          for _ in range(ticks)]
+    xy = [
+        (rng.integers(0, 500, robots).astype(float), rng.integers(0, 500, robots).astype(float))
+        for _ in range(ticks)
+    ]
     with Recorder(path, dt_ns=100_000_000, config={"robots": robots}, seed=0) as rec:
         t0 = time.perf_counter()
         for t in range(ticks):
@@ -101,12 +103,14 @@ def main() -> None:
         for robots, ticks in cases:
             r = bench(robots, ticks, repeats, Path(d))
             results.append(r)
-            print(f"{robots:5d} robots x {ticks} ticks: write {r['write_ticks_per_s']} ticks/s, "
-                  f"{r['write_MB_per_s']} MB/s file "
-                  f"({r['write_uncompressed_MB_per_s']} uncompressed), "
-                  f"{r['us_per_tick_state_and_poses']} us/tick "
-                  f"(state {r['us_per_tick_state_only']}, poses {r['us_per_tick_poses_only']}); "
-                  f"read {r['read_rows_per_s']} rows/s; {r['bytes_per_robot_tick']} B/robot-tick")
+            print(
+                f"{robots:5d} robots x {ticks} ticks: write {r['write_ticks_per_s']} ticks/s, "
+                f"{r['write_MB_per_s']} MB/s file "
+                f"({r['write_uncompressed_MB_per_s']} uncompressed), "
+                f"{r['us_per_tick_state_and_poses']} us/tick "
+                f"(state {r['us_per_tick_state_only']}, poses {r['us_per_tick_poses_only']}); "
+                f"read {r['read_rows_per_s']} rows/s; {r['bytes_per_robot_tick']} B/robot-tick"
+            )
     print(json.dumps({"benchmark": "record", "repeats": repeats, "results": results}))
 
 

@@ -76,8 +76,10 @@ def _profile(episodes: int, top: int = 25) -> dict[str, Any]:
         print(text.getvalue())
     stats = pstats.Stats(profiler).stats  # type: ignore[attr-defined]
     rows = sorted(
-        ((f"{Path(f).name}:{line}({fn})", cc, tt, ct) for (f, line, fn), (cc, _, tt, ct, _)
-         in stats.items()),
+        (
+            (f"{Path(f).name}:{line}({fn})", cc, tt, ct)
+            for (f, line, fn), (cc, _, tt, ct, _) in stats.items()
+        ),
         key=lambda r: -r[2],
     )[:top]
     return {

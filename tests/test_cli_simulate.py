@@ -39,8 +39,19 @@ def test_quiet_run_writes_the_recording(here: Path) -> None:
 
 
 def test_json_summary_parses(here: Path) -> None:
-    result = simulate("-s", "small", "--episodes", "2", "--robots", "3", "-o", "r.mcap", "--json",
-                      "-t", "oracle,dp")
+    result = simulate(
+        "-s",
+        "small",
+        "--episodes",
+        "2",
+        "--robots",
+        "3",
+        "-o",
+        "r.mcap",
+        "--json",
+        "-t",
+        "oracle,dp",
+    )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["path"] == "r.mcap" and (here / "r.mcap").is_file()

@@ -70,8 +70,12 @@ def test_sin_cos_are_accurate(x):
 
 
 @settings(max_examples=200, deadline=None)
-@given(FINITE.filter(lambda v: abs(v) < 1e150), FINITE.filter(lambda v: abs(v) < 1e150),
-       FINITE.filter(lambda v: abs(v) < 1e150), FINITE.filter(lambda v: abs(v) < 1e150))
+@given(
+    FINITE.filter(lambda v: abs(v) < 1e150),
+    FINITE.filter(lambda v: abs(v) < 1e150),
+    FINITE.filter(lambda v: abs(v) < 1e150),
+    FINITE.filter(lambda v: abs(v) < 1e150),
+)
 def test_complex_product_and_modulus_are_the_textbook_formulas(a, b, c, d):
     z, w = np.array([complex(a, b)]), np.array([complex(c, d)])
     p = pm.cmul(z, w)[0]
@@ -87,18 +91,56 @@ def test_standard_normal_has_the_right_moments():
 
 # -- whole runs under restricted dispatch ----------------------------------------------------------
 CONFIGS = {
-    "mix-noise-crossover": dict(teachers=["oracle", "dp-red", "braggart"], mix=True, overrides={
-        "robots": 10, "nodes": 36, "episodes": 6, "ticks": 50, "seed": 11,
-        "students.crossover": True, "channel.noise": 0.05, "students.report_all": True}),
-    "damage-cost-noise": dict(teachers=["oracle", "dp-black"], overrides={
-        "robots": 10, "nodes": 36, "episodes": 6, "ticks": 50, "seed": 12,
-        "damage": [{"after_episode": 2, "p_delete": 0.4, "p_add": 0.1, "cost_noise": 0.5},
-                   {"after_episode": 4, "p_delete": 0.2, "p_add": 0.1, "cost_noise": 0.3}]}),
-    "physics": dict(teachers=["dp"], overrides={
-        "world": "physics", "robots": 10, "nodes": 30, "episodes": 3, "ticks": 40, "seed": 13}),
-    "rl-q": dict(teachers=["dp"], overrides={
-        "robots": 10, "nodes": 30, "episodes": 4, "ticks": 50, "seed": 14,
-        "students.controller": "q"}),
+    "mix-noise-crossover": dict(
+        teachers=["oracle", "dp-red", "braggart"],
+        mix=True,
+        overrides={
+            "robots": 10,
+            "nodes": 36,
+            "episodes": 6,
+            "ticks": 50,
+            "seed": 11,
+            "students.crossover": True,
+            "channel.noise": 0.05,
+            "students.report_all": True,
+        },
+    ),
+    "damage-cost-noise": dict(
+        teachers=["oracle", "dp-black"],
+        overrides={
+            "robots": 10,
+            "nodes": 36,
+            "episodes": 6,
+            "ticks": 50,
+            "seed": 12,
+            "damage": [
+                {"after_episode": 2, "p_delete": 0.4, "p_add": 0.1, "cost_noise": 0.5},
+                {"after_episode": 4, "p_delete": 0.2, "p_add": 0.1, "cost_noise": 0.3},
+            ],
+        },
+    ),
+    "physics": dict(
+        teachers=["dp"],
+        overrides={
+            "world": "physics",
+            "robots": 10,
+            "nodes": 30,
+            "episodes": 3,
+            "ticks": 40,
+            "seed": 13,
+        },
+    ),
+    "rl-q": dict(
+        teachers=["dp"],
+        overrides={
+            "robots": 10,
+            "nodes": 30,
+            "episodes": 4,
+            "ticks": 50,
+            "seed": 14,
+            "students.controller": "q",
+        },
+    ),
 }
 
 CHILD = """
@@ -120,7 +162,11 @@ print(json.dumps(out))
 def _digests(env: dict[str, str]) -> dict:
     proc = subprocess.run(
         [sys.executable, "-c", CHILD, json.dumps(CONFIGS)],
-        env={**os.environ, **env}, capture_output=True, text=True, timeout=600, check=False,
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -150,6 +196,10 @@ def test_in_process_run_matches_a_fresh_process(reference):
 
     c = CONFIGS["mix-noise-crossover"]
     buf = io.BytesIO()
-    run(RunConfig(scenario=load_scenario("small", c["overrides"]), teachers=tuple(c["teachers"]),
-                  mix=True), buf)
+    run(
+        RunConfig(
+            scenario=load_scenario("small", c["overrides"]), teachers=tuple(c["teachers"]), mix=True
+        ),
+        buf,
+    )
     assert hashlib.sha256(buf.getvalue()).hexdigest() == reference["mix-noise-crossover"]

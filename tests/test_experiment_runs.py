@@ -112,8 +112,9 @@ def test_catastrophic_damage_is_recorded_at_its_tick(tmp_path) -> None:
         g, n = graph[graph["tick"] == tick], nodes[nodes["tick"] == tick]
         assert n["node"].tolist() == list(range(sc.nodes))  # same nodes, home and sites
         assert n["home"].tolist() == [True] + [False] * (sc.nodes - 1)
-        return NavGraph.from_edges(g["edge_src"], g["edge_dst"], g["edge_cost"],
-                                   n[["x", "y"]].to_numpy())
+        return NavGraph.from_edges(
+            g["edge_src"], g["edge_dst"], g["edge_cost"], n[["x", "y"]].to_numpy()
+        )
 
     before, after = as_graph(0), as_graph(damage_tick)
     removed = len(set(before.keys.tolist()) - set(after.keys.tolist()))
@@ -134,7 +135,7 @@ def test_catastrophic_damage_is_recorded_at_its_tick(tmp_path) -> None:
     assert ev["cost_noise"] == event.cost_noise
     # from the damage tick on, robots move on the new graph
     nodes_by_tick = rec.frame("/swarm/state").pivot(index="tick", columns="robot", values="node")
-    late = nodes_by_tick.loc[damage_tick - 1:].to_numpy()
+    late = nodes_by_tick.loc[damage_tick - 1 :].to_numpy()
     src, dst = late[:-1], late[1:]
     moved = src != dst
     assert after.has_edge(src[moved], dst[moved]).all()

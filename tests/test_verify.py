@@ -56,8 +56,10 @@ def copy_with(src: Path, dst: Path, change=None) -> int:
                 )
             if channel.id not in channel_ids:
                 channel_ids[channel.id] = writer.register_channel(
-                    channel.topic, channel.message_encoding,
-                    schema_ids.get(channel.schema_id, 0), dict(channel.metadata),
+                    channel.topic,
+                    channel.message_encoding,
+                    schema_ids.get(channel.schema_id, 0),
+                    dict(channel.metadata),
                 )
             data = message.data
             if change is not None:
@@ -67,8 +69,13 @@ def copy_with(src: Path, dst: Path, change=None) -> int:
                     continue
                 if new is not None:
                     data, changed = new, changed + 1
-            writer.add_message(channel_ids[channel.id], message.log_time, data,
-                               message.publish_time, message.sequence)
+            writer.add_message(
+                channel_ids[channel.id],
+                message.log_time,
+                data,
+                message.publish_time,
+                message.sequence,
+            )
         for a in reader.iter_attachments():
             writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
         for m in reader.iter_metadata():
@@ -123,8 +130,10 @@ def test_first_difference_of_a_run_and_its_shorter_twin(fresh, tmp_path):
     dt_ns = round(load_scenario("small", SMALL).dt * 1e9)
     assert first_difference(fresh, fresh.read_bytes(), dt_ns)[0] is None
     shorter = tmp_path / "short.mcap"
-    run(RunConfig(scenario=load_scenario("small", {**SMALL, "episodes": 1}), teachers=("dp",)),
-        shorter)
+    run(
+        RunConfig(scenario=load_scenario("small", {**SMALL, "episodes": 1}), teachers=("dp",)),
+        shorter,
+    )
     diff, compared, ticks = first_difference(fresh, shorter, dt_ns)
     assert diff is not None and diff.field == "topic" and diff.tick == 30
     assert "(end)" in diff.detail and "recording has more" in diff.detail
@@ -132,8 +141,16 @@ def test_first_difference_of_a_run_and_its_shorter_twin(fresh, tmp_path):
 
 
 def test_a_mixed_noisy_crossover_run_verifies(tmp_path):
-    sc = load_scenario("small", {**SMALL, "channel.noise": 0.05, "channel.bandwidth": 50,
-                                 "students.crossover": True, "students.report_all": True})
+    sc = load_scenario(
+        "small",
+        {
+            **SMALL,
+            "channel.noise": 0.05,
+            "channel.bandwidth": 50,
+            "students.crossover": True,
+            "students.report_all": True,
+        },
+    )
     path = tmp_path / "mix.mcap"
     run(RunConfig(scenario=sc, teachers=("oracle", "dp-red", "braggart"), mix=True), path)
     assert verify_run(path).ok

@@ -46,8 +46,21 @@ app = typer.Typer(
 )
 
 # One module per command or command group, each with ``register(app)``; the order is --help's.
-COMMANDS = (simulate, replay, diff, info, recover, report, retrain, deploy, registry, cycle, sweep,
-            xbt, fixtures)
+COMMANDS = (
+    simulate,
+    replay,
+    diff,
+    info,
+    recover,
+    report,
+    retrain,
+    deploy,
+    registry,
+    cycle,
+    sweep,
+    xbt,
+    fixtures,
+)
 
 
 def _version(value: bool) -> None:

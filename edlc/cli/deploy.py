@@ -54,8 +54,16 @@ def deploy(
     else:
         move = reg.deploy(name, "latest" if ref is None else ref, alias=alias)
     if as_json:
-        echo_json({"name": move.name, "alias": move.alias, "version": move.version,
-                    "previous": move.previous, "action": move.action, "changed": move.changed})
+        echo_json(
+            {
+                "name": move.name,
+                "alias": move.alias,
+                "version": move.version,
+                "previous": move.previous,
+                "action": move.action,
+                "changed": move.changed,
+            }
+        )
     else:
         typer.echo(move.describe())
 

@@ -41,12 +41,22 @@ def diff(
     else:
         rows = [["topic", "A", "B", "first difference"]]
         for t in report.topics:
-            rows.append([t.topic, str(t.count_a), str(t.count_b),
-                         "-" if t.identical else f"tick {t.first_tick} (message {t.first_index})"])
+            rows.append(
+                [
+                    t.topic,
+                    str(t.count_a),
+                    str(t.count_b),
+                    "-" if t.identical else f"tick {t.first_tick} (message {t.first_index})",
+                ]
+            )
         widths = [max(len(r[i]) for r in rows) for i in range(4)]
         for r in rows:
-            typer.echo("  ".join(c.ljust(w) if i == 0 else c.rjust(w) if i < 3 else c
-                                 for i, (c, w) in enumerate(zip(r, widths, strict=True))).rstrip())
+            typer.echo(
+                "  ".join(
+                    c.ljust(w) if i == 0 else c.rjust(w) if i < 3 else c
+                    for i, (c, w) in enumerate(zip(r, widths, strict=True))
+                ).rstrip()
+            )
         first = report.first
         assert first is not None
         typer.echo(f"differ: first difference at tick {first.first_tick} on {first.topic}")

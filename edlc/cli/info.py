@@ -15,9 +15,7 @@ __all__ = ["info", "register"]
 
 @cli_errors
 def info(
-    run: Annotated[
-        Path, typer.Argument(exists=True, dir_okay=False, help="The run file (.mcap).")
-    ],
+    run: Annotated[Path, typer.Argument(exists=True, dir_okay=False, help="The run file (.mcap).")],
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the summary as one JSON object.")
     ] = False,
@@ -34,8 +32,10 @@ def info(
 
     summary = run_summary(run)
     if not summary["complete"]:
-        print_err(f"warning: {run} is incomplete (not closed properly); showing what could be "
-                  f"read. Repair it with: edlc recover {run} -o FIXED.mcap")
+        print_err(
+            f"warning: {run} is incomplete (not closed properly); showing what could be "
+            f"read. Repair it with: edlc recover {run} -o FIXED.mcap"
+        )
     typer.echo(json.dumps(summary, sort_keys=True) if as_json else format_summary(summary))
 
 

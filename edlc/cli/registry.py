@@ -33,6 +33,7 @@ registry_app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
+
 def _open(path: Path | None) -> Any:
     from edlc.lifecycle.registry import Registry
 
@@ -55,29 +56,35 @@ def list_teachers(registry: RegistryOpt = None, as_json: JsonOpt = False) -> Non
     rows = []
     for name in reg.names():
         numbers = reg.version_numbers(name)
-        rows.append({
-            "name": name,
-            "kind": reg.get(name, numbers[-1]).kind,
-            "versions": numbers,
-            "latest": numbers[-1],
-            "aliases": reg.aliases(name),
-        })
+        rows.append(
+            {
+                "name": name,
+                "kind": reg.get(name, numbers[-1]).kind,
+                "versions": numbers,
+                "latest": numbers[-1],
+                "aliases": reg.aliases(name),
+            }
+        )
     if as_json:
         echo_json({"registry": str(reg.root), "teachers": rows})
         return
     if not rows:
-        typer.echo(f"registry {reg.root} has no teachers (start one: edlc registry init-teacher "
-                   "NAME --kind dp --scenario small)")
+        typer.echo(
+            f"registry {reg.root} has no teachers (start one: edlc registry init-teacher "
+            "NAME --kind dp --scenario small)"
+        )
         return
     table = [("NAME", "KIND", "VERSIONS", "LATEST", "ALIASES")]
     for r in rows:
         shown = ", ".join(f"{a}->{v}" for a, v in r["aliases"].items()) or "-"
-        table.append((r["name"], r["kind"], format_versions(r["versions"]), str(r["latest"]),
-                      shown))
+        table.append(
+            (r["name"], r["kind"], format_versions(r["versions"]), str(r["latest"]), shown)
+        )
     widths = [max(len(row[i]) for row in table) for i in range(4)]
     for row in table:
-        typer.echo("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=False))
-                   + "  " + row[4])
+        typer.echo(
+            "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=False)) + "  " + row[4]
+        )
 
 
 def _aliases_at(reg: Any, name: str, version: int) -> list[str]:
@@ -89,8 +96,10 @@ def _aliases_at(reg: Any, name: str, version: int) -> list[str]:
 def show(
     spec: Annotated[
         str,
-        typer.Argument(metavar="NAME[@REF]",
-                       help="A version; NAME alone: the deployed version, else the latest."),
+        typer.Argument(
+            metavar="NAME[@REF]",
+            help="A version; NAME alone: the deployed version, else the latest.",
+        ),
     ],
     registry: RegistryOpt = None,
     as_json: JsonOpt = False,
@@ -142,14 +151,21 @@ def lineage(
     target = reg.resolve(spec)
     chain = reg.lineage(target.name, target.version)
     if as_json:
-        echo_json({"name": target.name, "version": target.version,
-                    "chain": [v.to_manifest() for v in chain]})
+        echo_json(
+            {
+                "name": target.name,
+                "version": target.version,
+                "chain": [v.to_manifest() for v in chain],
+            }
+        )
         return
     for info in chain:
         parent = "root" if info.parent is None else f"parent {info.name}@{info.parent}"
         method = info.trainer.get("method", "-")
-        typer.echo(f"{info.spec}  {parent}  digest {info.digest[:12]}  trainer {method}  "
-                   f"runs {len(info.runs)}")
+        typer.echo(
+            f"{info.spec}  {parent}  digest {info.digest[:12]}  trainer {method}  "
+            f"runs {len(info.runs)}"
+        )
         for run in info.runs:
             typer.echo(_run_line(run, "    run "))
 
@@ -174,8 +190,10 @@ def history(
         typer.echo(f"{name}: no alias moves")
     for m in moves:
         was = "none" if m.get("from") is None else m["from"]
-        typer.echo(f"{m.get('time', '?')}  {m.get('action', '?'):<8}  {m.get('alias')}  "
-                   f"{was} -> {m.get('to')}  by {m.get('by', '?')}")
+        typer.echo(
+            f"{m.get('time', '?')}  {m.get('action', '?'):<8}  {m.get('alias')}  "
+            f"{was} -> {m.get('to')}  by {m.get('by', '?')}"
+        )
 
 
 @registry_app.command("init-teacher")
@@ -183,12 +201,14 @@ def history(
 def init_teacher(
     name: Annotated[str, typer.Argument(help="New teacher name.")],
     kind: Annotated[
-        str, typer.Option("--kind", "-k", help="Teacher kind: dp, oracle, dp-black, dp-red, "
-                          "braggart.")
+        str,
+        typer.Option("--kind", "-k", help="Teacher kind: dp, oracle, dp-black, dp-red, braggart."),
     ],
     scenario: Annotated[
-        str, typer.Option("--scenario", "-s", help="Preset (e.g. small, paper-static) or a "
-                          "scenario TOML file.")
+        str,
+        typer.Option(
+            "--scenario", "-s", help="Preset (e.g. small, paper-static) or a scenario TOML file."
+        ),
     ],
     seed: Annotated[
         int | None, typer.Option(help="Seed (overrides the scenario's).", show_default=False)
@@ -214,8 +234,10 @@ def init_teacher(
     if as_json:
         echo_json({**info.to_manifest(), "deployed": move is not None})
         return
-    typer.echo(f"registered {info.spec} ({kind} teacher for scenario {sc.name}, seed {sc.seed}; "
-               f"digest {info.digest[:12]})")
+    typer.echo(
+        f"registered {info.spec} ({kind} teacher for scenario {sc.name}, seed {sc.seed}; "
+        f"digest {info.digest[:12]})"
+    )
     if move is not None:
         typer.echo(move.describe())
 

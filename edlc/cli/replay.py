@@ -52,17 +52,18 @@ def _swarm_rows(view: Any, title: str) -> Any:
 
     from edlc.replay.playback import ACTIVITY_NAMES
 
-    table = Table(box=box.SIMPLE_HEAD, title=title or None, title_justify="left",
-                  pad_edge=False)
+    table = Table(box=box.SIMPLE_HEAD, title=title or None, title_justify="left", pad_edge=False)
     table.add_column("")
     for row in view.swarms:
         table.add_column(f"swarm {row.swarm}", justify="right")
     lines: list[tuple[str, Callable[[Any], str]]] = [("robots", lambda r: str(r.robots))]
     lines += [(k, _activity_cell(k)) for k in ACTIVITY_NAMES]
-    lines += [("carrying", lambda r: str(r.carrying)),
-              ("reward (tick)", lambda r: f"{r.reward:,.1f}"),
-              ("reward (episode)", lambda r: f"{r.episode_reward:,.1f}"),
-              ("reward (total)", lambda r: f"{r.total_reward:,.1f}")]
+    lines += [
+        ("carrying", lambda r: str(r.carrying)),
+        ("reward (tick)", lambda r: f"{r.reward:,.1f}"),
+        ("reward (episode)", lambda r: f"{r.episode_reward:,.1f}"),
+        ("reward (total)", lambda r: f"{r.total_reward:,.1f}"),
+    ]
     for name, cell in lines:
         table.add_row(name, *(cell(row) for row in view.swarms))
     return table
@@ -77,12 +78,19 @@ def _frame(playback: Any, view: Any) -> Any:
     from rich.text import Text
 
     episodes = len(playback.spans)
-    head = Text.assemble((playback.path.name, "bold"), f"  tick {view.tick}",
-                         f"  t = {view.time_s:,.1f} s",
-                         f"  episode {view.episode or '-'}/{episodes or '-'}")
+    head = Text.assemble(
+        (playback.path.name, "bold"),
+        f"  tick {view.tick}",
+        f"  t = {view.time_s:,.1f} s",
+        f"  episode {view.episode or '-'}/{episodes or '-'}",
+    )
     parts: list[Any] = [head, _swarm_rows(view, "")]
-    parts.append(Text("messages (this tick / total): " + ", ".join(
-        f"{k} {n}/{view.messages_total[k]}" for k, n in view.messages.items())))
+    parts.append(
+        Text(
+            "messages (this tick / total): "
+            + ", ".join(f"{k} {n}/{view.messages_total[k]}" for k, n in view.messages.items())
+        )
+    )
     parts += [Text(f"world: {text}", style="yellow") for text in view.events]
     return Group(*parts)
 
@@ -94,12 +102,23 @@ def _summary(playback: Any, last: Any, console: Any) -> None:
     run = playback.run
     ticks = run.tick_values
     span = f"ticks {ticks[0]}..{ticks[-1]} ({len(ticks)} ticks)" if len(ticks) else "no ticks"
-    numbers = sorted({v for v in (s.number for s in playback.spans
-                                  if (playback.start is None or s.last_tick >= playback.start)
-                                  and (playback.end is None or s.first_tick < playback.end))})
+    numbers = sorted(
+        {
+            v
+            for v in (
+                s.number
+                for s in playback.spans
+                if (playback.start is None or s.last_tick >= playback.start)
+                and (playback.end is None or s.first_tick < playback.end)
+            )
+        }
+    )
     eps = f"episodes {numbers[0]}..{numbers[-1]}" if numbers else "no episodes"
-    console.print(f"{playback.path.name}: {span}, {eps}, {playback.count} messages on "
-                  f"{len(playback.topics)} topics", highlight=False)
+    console.print(
+        f"{playback.path.name}: {span}, {eps}, {playback.count} messages on "
+        f"{len(playback.topics)} topics",
+        highlight=False,
+    )
     topics = Table(box=box.SIMPLE_HEAD, pad_edge=False)
     for name, justify in (("topic", "left"), ("schema", "left"), ("messages", "right")):
         topics.add_column(name, justify=justify)  # type: ignore[arg-type]
@@ -150,9 +169,14 @@ def _play(playback: Any, rate: float) -> None:
 def replay(
     run: Annotated[Path, typer.Argument(dir_okay=True, help="The run file (.mcap).")],
     rate: Annotated[
-        float, typer.Option("--rate", "-r", min=0.0,
-                            help="Playback speed: simulated seconds per wall second (1 = real "
-                                 "time, tick by tick at dt); 0 = as fast as possible.")
+        float,
+        typer.Option(
+            "--rate",
+            "-r",
+            min=0.0,
+            help="Playback speed: simulated seconds per wall second (1 = real "
+            "time, tick by tick at dt); 0 = as fast as possible.",
+        ),
     ] = 1.0,
     start: Annotated[
         int | None, typer.Option("--start", min=0, help="First tick to play (inclusive).")
@@ -161,35 +185,58 @@ def replay(
         int | None, typer.Option("--end", min=0, help="Tick to stop before (exclusive).")
     ] = None,
     topics: Annotated[
-        str | None, typer.Option("--topics", help="Only topics matching this regular expression "
-                                 "(re.search), e.g. '^/swarm'.")
+        str | None,
+        typer.Option(
+            "--topics",
+            help="Only topics matching this regular expression (re.search), e.g. '^/swarm'.",
+        ),
     ] = None,
     exclude: Annotated[
         str | None, typer.Option("--exclude", help="Leave out topics matching this regex.")
     ] = None,
     episodes: Annotated[
-        str | None, typer.Option("--episodes", "-e", help="Episodes A:B (inclusive, from 1; "
-                                 "either side optional, e.g. 3: or :10 or 5).")
+        str | None,
+        typer.Option(
+            "--episodes",
+            "-e",
+            help="Episodes A:B (inclusive, from 1; either side optional, e.g. 3: or :10 or 5).",
+        ),
     ] = None,
     as_json: Annotated[
-        bool, typer.Option("--json", help="Print one JSON object per message (topic, tick, "
-                           "episode, log_time, data) instead of the live view.")
+        bool,
+        typer.Option(
+            "--json",
+            help="Print one JSON object per message (topic, tick, "
+            "episode, log_time, data) instead of the live view.",
+        ),
     ] = False,
     rrd: Annotated[
-        Path | None, typer.Option("--rrd", dir_okay=False, help="Write a Rerun recording of the "
-                                  "selection to this .rrd file (no viewer).")
+        Path | None,
+        typer.Option(
+            "--rrd",
+            dir_okay=False,
+            help="Write a Rerun recording of the selection to this .rrd file (no viewer).",
+        ),
     ] = None,
     rerun: Annotated[
-        bool, typer.Option("--rerun", help="Open the selection in the Rerun viewer (needs a "
-                           "display).")
+        bool,
+        typer.Option("--rerun", help="Open the selection in the Rerun viewer (needs a display)."),
     ] = False,
     screenshot: Annotated[
-        Path | None, typer.Option("--screenshot", dir_okay=False, help="Render the Rerun view "
-                                  "at the last selected tick to this PNG (headless viewer).")
+        Path | None,
+        typer.Option(
+            "--screenshot",
+            dir_okay=False,
+            help="Render the Rerun view at the last selected tick to this PNG (headless viewer).",
+        ),
     ] = None,
     verify: Annotated[
-        bool, typer.Option("--verify", help="Re-simulate the run from its recorded config and "
-                           "check that it reproduces the file.")
+        bool,
+        typer.Option(
+            "--verify",
+            help="Re-simulate the run from its recorded config and "
+            "check that it reproduces the file.",
+        ),
     ] = False,
 ) -> None:
     """Play a recorded run back: live terminal view, JSON stream, or Rerun.
@@ -211,11 +258,18 @@ def replay(
     check_run_file(run)
     if verify:
         if as_json or rrd or rerun or screenshot:
-            raise typer.BadParameter("cannot be combined with --json, --rrd, --rerun or "
-                                     "--screenshot", param_hint="--verify")
+            raise typer.BadParameter(
+                "cannot be combined with --json, --rrd, --rerun or --screenshot",
+                param_hint="--verify",
+            )
         _verify(run)
-    selection = Selection(start=start, end=end, topics=topics, exclude=exclude,
-                          episodes=parse_episodes(episodes) if episodes is not None else None)
+    selection = Selection(
+        start=start,
+        end=end,
+        topics=topics,
+        exclude=exclude,
+        episodes=parse_episodes(episodes) if episodes is not None else None,
+    )
     playback = open_playback(run, selection)
     for warning in playback.run.warnings:
         print_err(f"warning: {warning}")
@@ -223,8 +277,9 @@ def replay(
         from edlc.replay.rerun import export as rerun_export
 
         say = print_err if as_json else typer.echo
-        carry = any(playback.run.topics[t].schema == "edlc.GraphSnapshot"
-                    for t in playback.topics)  # draw the graph in force at --start
+        carry = any(
+            playback.run.topics[t].schema == "edlc.GraphSnapshot" for t in playback.topics
+        )  # draw the graph in force at --start
         if rrd is not None:
             say(rerun_export.export_rrd(playback.run, rrd, carry_graph=carry).describe())
         if screenshot is not None:

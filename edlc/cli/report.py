@@ -17,21 +17,28 @@ __all__ = ["register", "report"]
 def report(
     runs: Annotated[
         list[Path],
-        typer.Argument(help="Recorded run files (.mcap); several give one section each "
-                            "plus a combined table.", show_default=False),
+        typer.Argument(
+            help="Recorded run files (.mcap); several give one section each plus a combined table.",
+            show_default=False,
+        ),
     ],
     out: Annotated[
         Path,
-        typer.Option("--out", "-o", file_okay=False,
-                     help="Directory for the CSV/Parquet tables, PNG plots and index.html."),
+        typer.Option(
+            "--out",
+            "-o",
+            file_okay=False,
+            help="Directory for the CSV/Parquet tables, PNG plots and index.html.",
+        ),
     ] = Path("report"),
     as_json: Annotated[
-        bool, typer.Option("--json", help="Print the metrics as JSON instead of tables "
-                                          "(the files are written too).")
+        bool,
+        typer.Option(
+            "--json",
+            help="Print the metrics as JSON instead of tables (the files are written too).",
+        ),
     ] = False,
-    plots: Annotated[
-        bool, typer.Option("--plots/--no-plots", help="Write the PNG plots.")
-    ] = True,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the PNG plots.")] = True,
 ) -> None:
     """Analyse recorded runs: rewards, recovery after damage, trust, model errors, XBT failures.
 

@@ -86,8 +86,9 @@ def _summary_table(result: Any) -> Any:
     from rich.table import Table
 
     summary = result.summary
-    table = Table(title="per configuration across seeds: mean ± 95% CI half-width",
-                  title_justify="left")
+    table = Table(
+        title="per configuration across seeds: mean ± 95% CI half-width", title_justify="left"
+    )
     config = list(summary.columns[: summary.columns.get_loc("teacher")])
     config = [c for c in config if summary[c].astype(str).nunique() > 1 or c == "scenario"]
     for col in (*config, "teacher"):
@@ -99,8 +100,14 @@ def _summary_table(result: Any) -> Any:
         cells = [str(row[c]) for c in config] + [teacher if isinstance(teacher, str) else "-"]
         cells += [str(row["n"]), str(row["failed"])]
         for metric in ("reward_mean", "reward_last", "reward_best"):
-            cells.append(_fmt(*(float(row.get(f"{metric}.{s}", math.nan))
-                                for s in ("mean", "ci_low", "ci_high"))))
+            cells.append(
+                _fmt(
+                    *(
+                        float(row.get(f"{metric}.{s}", math.nan))
+                        for s in ("mean", "ci_low", "ci_high")
+                    )
+                )
+            )
         table.add_row(*cells)
     return table
 
@@ -113,8 +120,16 @@ def _dry_run(sweep: Any, limit: int | None, as_json: bool) -> None:
     if limit is not None:
         to_run = to_run[: max(limit, 0)]
     if as_json:
-        typer.echo(json.dumps({"output": str(sweep.output), "points": rows,
-                               "would_run": [r["name"] for r in to_run]}, default=str))
+        typer.echo(
+            json.dumps(
+                {
+                    "output": str(sweep.output),
+                    "points": rows,
+                    "would_run": [r["name"] for r in to_run],
+                },
+                default=str,
+            )
+        )
         return
     typer.echo(f"{len(rows)} points -> {sweep.output}")
     width = len(str(len(rows)))
@@ -126,27 +141,41 @@ def _dry_run(sweep: Any, limit: int | None, as_json: bool) -> None:
 
 @cli_errors
 def sweep(
-    spec: Annotated[Path, typer.Argument(metavar="SPEC.toml", help="The sweep spec.",
-                                         show_default=False)],
+    spec: Annotated[
+        Path, typer.Argument(metavar="SPEC.toml", help="The sweep spec.", show_default=False)
+    ],
     workers: Annotated[
         int | None,
-        typer.Option("--workers", "-w", help="Local pool processes (default: the CPU count; "
-                     "0: run in this process).", show_default=False),
+        typer.Option(
+            "--workers",
+            "-w",
+            help="Local pool processes (default: the CPU count; 0: run in this process).",
+            show_default=False,
+        ),
     ] = None,
     scheduler: Annotated[
         str | None,
-        typer.Option("--scheduler", help="Run on the Dask scheduler at this address "
-                     "(tcp://HOST:PORT).", show_default=False),
+        typer.Option(
+            "--scheduler",
+            help="Run on the Dask scheduler at this address (tcp://HOST:PORT).",
+            show_default=False,
+        ),
     ] = None,
     dask_local: Annotated[
         int | None,
-        typer.Option("--dask-local", help="Start a Dask LocalCluster of N worker processes.",
-                     show_default=False),
+        typer.Option(
+            "--dask-local",
+            help="Start a Dask LocalCluster of N worker processes.",
+            show_default=False,
+        ),
     ] = None,
     transfer: Annotated[
         bool,
-        typer.Option("--transfer", help="Dask: send recordings back through the scheduler "
-                     "(workers without a filesystem shared with this machine)."),
+        typer.Option(
+            "--transfer",
+            help="Dask: send recordings back through the scheduler "
+            "(workers without a filesystem shared with this machine).",
+        ),
     ] = False,
     connect_timeout: Annotated[
         float,
@@ -154,19 +183,24 @@ def sweep(
     ] = 30.0,
     output: Annotated[
         Path | None,
-        typer.Option("--output", "-o", help="Output folder instead of the spec's output.",
-                     show_default=False),
+        typer.Option(
+            "--output", "-o", help="Output folder instead of the spec's output.", show_default=False
+        ),
     ] = None,
     limit: Annotated[
         int | None,
-        typer.Option("--limit", help="Run at most N of the points not done yet.",
-                     show_default=False),
+        typer.Option(
+            "--limit", help="Run at most N of the points not done yet.", show_default=False
+        ),
     ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="List the points; run none.")] = False,
     registry: Annotated[
         Path | None,
-        typer.Option(help="Teacher registry for NAME@VERSION teachers (default "
-                     "./.edlc/registry).", envvar="EDLC_REGISTRY", show_default=False),
+        typer.Option(
+            help="Teacher registry for NAME@VERSION teachers (default ./.edlc/registry).",
+            envvar="EDLC_REGISTRY",
+            show_default=False,
+        ),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no table.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
@@ -175,14 +209,18 @@ def sweep(
     from edlc.lifecycle.sweep import Backend, load_sweep, run_sweep
 
     if scheduler is not None and dask_local is not None:
-        raise typer.BadParameter("give --scheduler or --dask-local, not both",
-                                 param_hint="--dask-local")
+        raise typer.BadParameter(
+            "give --scheduler or --dask-local, not both", param_hint="--dask-local"
+        )
     if workers is not None and (scheduler is not None or dask_local is not None):
-        raise typer.BadParameter("--workers is for the local pool; a Dask cluster has its own "
-                                 "workers", param_hint="--workers")
+        raise typer.BadParameter(
+            "--workers is for the local pool; a Dask cluster has its own workers",
+            param_hint="--workers",
+        )
     if transfer and scheduler is None and dask_local is None:
-        raise typer.BadParameter("--transfer needs --scheduler or --dask-local",
-                                 param_hint="--transfer")
+        raise typer.BadParameter(
+            "--transfer needs --scheduler or --dask-local", param_hint="--transfer"
+        )
     if limit is not None and limit < 0:
         raise typer.BadParameter("must be >= 0", param_hint="--limit")
     loaded = load_sweep(spec, output)
@@ -190,8 +228,9 @@ def sweep(
         _dry_run(loaded, limit, as_json)
         return
     if scheduler is not None or dask_local is not None:
-        backend = Backend.dask(scheduler, local=dask_local, transfer=transfer,
-                               connect_timeout=connect_timeout)
+        backend = Backend.dask(
+            scheduler, local=dask_local, transfer=transfer, connect_timeout=connect_timeout
+        )
     else:
         backend = Backend.pool(workers)
     bar = _Bar(enabled=not quiet and not as_json)
@@ -202,12 +241,16 @@ def sweep(
     _report(result, quiet, as_json)
     counts = result.counts()
     if result.interrupted:
-        print_err(f"interrupted: {counts.get('ok', 0)} points finished in this sweep; run the "
-                  "same command again to go on")
+        print_err(
+            f"interrupted: {counts.get('ok', 0)} points finished in this sweep; run the "
+            "same command again to go on"
+        )
         raise typer.Exit(130)
     if counts.get("failed"):
-        print_err(f"error: {counts['failed']} of {len(result.outcomes)} points failed (see "
-                  f"{result.sweep.output}/*.error.txt)")
+        print_err(
+            f"error: {counts['failed']} of {len(result.outcomes)} points failed (see "
+            f"{result.sweep.output}/*.error.txt)"
+        )
         raise typer.Exit(1)
 
 
@@ -223,8 +266,11 @@ def _report(result: Any, quiet: bool, as_json: bool) -> None:
     if not result.summary.empty:
         console.print(_summary_table(result))
     counts = ", ".join(f"{k} {v}" for k, v in sorted(result.counts().items()))
-    console.print(f"{len(result.outcomes)} points ({counts}) in {result.wall_seconds:.1f} s on "
-                  f"{result.backend} -> [bold]{result.sweep.output}[/]", highlight=False)
+    console.print(
+        f"{len(result.outcomes)} points ({counts}) in {result.wall_seconds:.1f} s on "
+        f"{result.backend} -> [bold]{result.sweep.output}[/]",
+        highlight=False,
+    )
     for name, outcome in result.outcomes.items():
         if outcome.status == "failed":
             console.print(f"  [red]failed[/] {name}: {outcome.error}", highlight=False)

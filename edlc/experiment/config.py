@@ -21,11 +21,11 @@ from edlc.xbt.io import Tree, dump, load, loads
 from edlc.xbt.nodes import ExternalChoice, QChoice, iter_nodes
 
 __all__ = [
+    "BUNDLED_DESIGNS",
     "DEFAULT_DESIGN",
     "DEFAULT_Q_DESIGN",
     "EpisodeResult",
     "RunConfig",
-    "BUNDLED_DESIGNS",
     "RunInterrupted",
     "RunResult",
     "decision_node_ids",

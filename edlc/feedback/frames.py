@@ -17,11 +17,28 @@ from edlc.feedback.measures import edge_stats, edges_wrong, recovery_rows
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.record.reader import Run
 
-__all__ = ["ReportError", "edge_frames", "episode_frame", "recovery_frame", "swarm_frame",
-           "swarm_labels", "topic_frames", "trust_frame"]
+__all__ = [
+    "ReportError",
+    "edge_frames",
+    "episode_frame",
+    "recovery_frame",
+    "swarm_frame",
+    "swarm_labels",
+    "topic_frames",
+    "trust_frame",
+]
 
-_EPISODE_INTS = ("episode", "tick", "swarm", "samples", "failures", "robots", "deliveries",
-                 "plans_offered", "plans_accepted")
+_EPISODE_INTS = (
+    "episode",
+    "tick",
+    "swarm",
+    "samples",
+    "failures",
+    "robots",
+    "deliveries",
+    "plans_offered",
+    "plans_accepted",
+)
 
 
 class ReportError(EdlcError):
@@ -60,8 +77,10 @@ def episode_frame(run: Run, config: dict[str, Any]) -> tuple[pd.DataFrame, list[
     ep = topic_frames(run, "edlc.EpisodeSummary")
     if ep is None or ep.empty:
         if not run.complete:
-            raise ReportError(f"{run.path}: no complete episode could be read (the file is "
-                              "incomplete: it was cut off before the first episode ended)")
+            raise ReportError(
+                f"{run.path}: no complete episode could be read (the file is "
+                "incomplete: it was cut off before the first episode ended)"
+            )
         if ep is None:
             raise ReportError(f"{run.path}: no /episodes topic (not an edlc run recording?)")
         raise ReportError(f"{run.path}: the /episodes topic has no message (no episode ended)")
@@ -74,24 +93,49 @@ def episode_frame(run: Run, config: dict[str, Any]) -> tuple[pd.DataFrame, list[
     samples = topic_frames(run, "edlc.SampleBatch")
     keys = ["swarm", "teacher", "episode"]
     if samples is not None and len(samples):
-        s = pd.DataFrame({"swarm": samples["swarm"].astype("int64"),
-                          "teacher": samples["teacher"].astype(str),
-                          "episode": samples["episode"].astype("int64"),
-                          "failed": samples["failed"].astype("int64")})
-        agg = s.groupby(keys).agg(samples_handed=("failed", "size"),
-                                  failed_samples=("failed", "sum")).reset_index()
+        s = pd.DataFrame(
+            {
+                "swarm": samples["swarm"].astype("int64"),
+                "teacher": samples["teacher"].astype(str),
+                "episode": samples["episode"].astype("int64"),
+                "failed": samples["failed"].astype("int64"),
+            }
+        )
+        agg = (
+            s.groupby(keys)
+            .agg(samples_handed=("failed", "size"), failed_samples=("failed", "sum"))
+            .reset_index()
+        )
         ep = ep.merge(agg, on=keys, how="left")
     else:
         ep["samples_handed"], ep["failed_samples"] = 0, 0
     ep[["samples_handed", "failed_samples"]] = (
-        ep[["samples_handed", "failed_samples"]].fillna(0).astype("int64"))
+        ep[["samples_handed", "failed_samples"]].fillna(0).astype("int64")
+    )
     offered = ep["plans_offered"].where(ep["plans_offered"] > 0)
     ep["acceptance_rate"] = ep["plans_accepted"] / offered
     total = ep.groupby(["swarm", "episode"])["plans_accepted"].transform("sum")
     ep["accepted_share"] = ep["plans_accepted"] / total.where(total > 0)
-    cols = ["swarm", "teacher", "episode", "tick", "reward", "epsilon", "model_error", "samples",
-            "samples_handed", "failed_samples", "failures", "robots", "deliveries", "trust",
-            "plans_offered", "plans_accepted", "acceptance_rate", "accepted_share"]
+    cols = [
+        "swarm",
+        "teacher",
+        "episode",
+        "tick",
+        "reward",
+        "epsilon",
+        "model_error",
+        "samples",
+        "samples_handed",
+        "failed_samples",
+        "failures",
+        "robots",
+        "deliveries",
+        "trust",
+        "plans_offered",
+        "plans_accepted",
+        "acceptance_rate",
+        "accepted_share",
+    ]
     return ep[cols], teachers
 
 
@@ -104,16 +148,21 @@ def swarm_labels(ep: pd.DataFrame, teachers: list[str]) -> dict[int, list[str]]:
     return out
 
 
-def swarm_frame(run: Run, ep: pd.DataFrame, labels: dict[int, list[str]],
-                    teachers: list[str]) -> tuple[pd.DataFrame, dict[tuple[int, str], float]]:
+def swarm_frame(
+    run: Run, ep: pd.DataFrame, labels: dict[int, list[str]], teachers: list[str]
+) -> tuple[pd.DataFrame, dict[tuple[int, str], float]]:
     """Swarm totals per episode and the share of robot-ticks following each teacher."""
     per = ep.groupby(["swarm", "episode"])[["deliveries", "failures"]].sum().reset_index()
     state = topic_frames(run, "edlc.SwarmState")
     follow: dict[tuple[int, str], float] = {}
     if state is not None and len(state):
-        s = pd.DataFrame({"swarm": state["swarm"].astype("int64"),
-                          "episode": state["episode"].astype("int64"),
-                          "reward": state["reward"].astype("float64")})
+        s = pd.DataFrame(
+            {
+                "swarm": state["swarm"].astype("int64"),
+                "episode": state["episode"].astype("int64"),
+                "reward": state["reward"].astype("float64"),
+            }
+        )
         totals = s.groupby(["swarm", "episode"])["reward"].sum().reset_index()
         per = totals.merge(per, on=["swarm", "episode"], how="outer")
         who = state["teacher"].to_numpy(np.int64)
@@ -127,44 +176,70 @@ def swarm_frame(run: Run, ep: pd.DataFrame, labels: dict[int, list[str]],
         totals = ep.groupby(["swarm", "episode"])["reward"].sum().reset_index()
         per = totals.merge(per, on=["swarm", "episode"], how="outer")
     per = per.fillna({"deliveries": 0, "failures": 0})
-    per = per.astype({"swarm": "int64", "episode": "int64", "deliveries": "int64",
-                      "failures": "int64"})
+    per = per.astype(
+        {"swarm": "int64", "episode": "int64", "deliveries": "int64", "failures": "int64"}
+    )
     per.insert(1, "teachers", per["swarm"].map(lambda s: "+".join(labels.get(int(s), []))))
     per = per.sort_values(["swarm", "episode"]).reset_index(drop=True)
     return per[["swarm", "teachers", "episode", "reward", "deliveries", "failures"]], follow
 
 
-def trust_frame(ep: pd.DataFrame, follow: dict[tuple[int, str], float],
-           teachers: list[str]) -> pd.DataFrame:
+def trust_frame(
+    ep: pd.DataFrame, follow: dict[tuple[int, str], float], teachers: list[str]
+) -> pd.DataFrame:
     """Per swarm and teacher: trust, plans offered/accepted and their shares, follow share."""
     rows = []
     for (swarm, teacher), f in ep.groupby(["swarm", "teacher"], sort=False):
         f = f.sort_values("episode")
         offered, accepted = int(f["plans_offered"].sum()), int(f["plans_accepted"].sum())
         swarm_accepted = int(ep.loc[ep["swarm"] == swarm, "plans_accepted"].sum())
-        rows.append({
-            "swarm": int(swarm), "teacher": teacher,
-            "trust_first": float(f["trust"].iloc[0]), "trust_last": float(f["trust"].iloc[-1]),
-            "trust_mean": float(f["trust"].mean()), "trust_min": float(f["trust"].min()),
-            "plans_offered": offered, "plans_accepted": accepted,
-            "acceptance_rate": accepted / offered if offered else float("nan"),
-            "accepted_share": accepted / swarm_accepted if swarm_accepted else float("nan"),
-            "follow_share": follow.get((int(swarm), teacher), float("nan")),
-        })
-    cols = ["swarm", "teacher", "trust_first", "trust_last", "trust_mean", "trust_min",
-            "plans_offered", "plans_accepted", "acceptance_rate", "accepted_share",
-            "follow_share"]
+        rows.append(
+            {
+                "swarm": int(swarm),
+                "teacher": teacher,
+                "trust_first": float(f["trust"].iloc[0]),
+                "trust_last": float(f["trust"].iloc[-1]),
+                "trust_mean": float(f["trust"].mean()),
+                "trust_min": float(f["trust"].min()),
+                "plans_offered": offered,
+                "plans_accepted": accepted,
+                "acceptance_rate": accepted / offered if offered else float("nan"),
+                "accepted_share": accepted / swarm_accepted if swarm_accepted else float("nan"),
+                "follow_share": follow.get((int(swarm), teacher), float("nan")),
+            }
+        )
+    cols = [
+        "swarm",
+        "teacher",
+        "trust_first",
+        "trust_last",
+        "trust_mean",
+        "trust_min",
+        "plans_offered",
+        "plans_accepted",
+        "acceptance_rate",
+        "accepted_share",
+        "follow_share",
+    ]
     return pd.DataFrame(rows, columns=cols)
 
 
-def edge_frames(
-    run: Run, teachers: list[str]
-) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]]:
+def edge_frames(run: Run, teachers: list[str]) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]]:
     """The wrong edges of each teacher's last model vs the last graph, and stats per teacher."""
     graph = topic_frames(run, "edlc.GraphSnapshot")
     models = topic_frames(run, "edlc.TeacherModel")
-    cols = ["teacher", "model_tick", "model_episode", "src", "dst", "kind", "true_cost",
-            "model_cost", "error", "abs_error"]
+    cols = [
+        "teacher",
+        "model_tick",
+        "model_episode",
+        "src",
+        "dst",
+        "kind",
+        "true_cost",
+        "model_cost",
+        "error",
+        "abs_error",
+    ]
     if graph is None or models is None or graph.empty or models.empty:
         return pd.DataFrame(columns=cols), {}
     truth = graph[graph["tick"] == graph["tick"].max()]
@@ -183,18 +258,43 @@ def edge_frames(
     return pd.concat(parts, ignore_index=True)[cols], stats
 
 
-def recovery_frame(ep: pd.DataFrame, swarms: pd.DataFrame, labels: dict[int, list[str]],
-              damage: pd.DataFrame) -> pd.DataFrame:
+def recovery_frame(
+    ep: pd.DataFrame, swarms: pd.DataFrame, labels: dict[int, list[str]], damage: pd.DataFrame
+) -> pd.DataFrame:
     """Recovery per teacher series (and per mixed swarm total) and damage event."""
-    series = [({"scope": "teacher", "swarm": int(s), "teacher": t},
-               f.set_index("episode")["reward"])
-              for (s, t), f in ep.groupby(["swarm", "teacher"], sort=False)]
-    series += [({"scope": "swarm", "swarm": int(s), "teacher": "+".join(labels[int(s)])},
-                f.set_index("episode")["reward"])
-               for s, f in swarms.groupby("swarm") if len(labels.get(int(s), ())) > 1]
-    cols = ["scope", "swarm", "teacher", "damage", "after_episode", "kind", "pre_level",
-            "threshold", "first_after", "worst_after", "recovered_episode",
-            "episodes_to_recover"]
+    series = [
+        ({"scope": "teacher", "swarm": int(s), "teacher": t}, f.set_index("episode")["reward"])
+        for (s, t), f in ep.groupby(["swarm", "teacher"], sort=False)
+    ]
+    series += [
+        (
+            {"scope": "swarm", "swarm": int(s), "teacher": "+".join(labels[int(s)])},
+            f.set_index("episode")["reward"],
+        )
+        for s, f in swarms.groupby("swarm")
+        if len(labels.get(int(s), ())) > 1
+    ]
+    cols = [
+        "scope",
+        "swarm",
+        "teacher",
+        "damage",
+        "after_episode",
+        "kind",
+        "pre_level",
+        "threshold",
+        "first_after",
+        "worst_after",
+        "recovered_episode",
+        "episodes_to_recover",
+    ]
     frame = pd.DataFrame(recovery_rows(series, damage), columns=cols)
-    return frame.astype({"recovered_episode": "Int64", "episodes_to_recover": "Int64",
-                         "swarm": "int64", "damage": "int64", "after_episode": "int64"})
+    return frame.astype(
+        {
+            "recovered_episode": "Int64",
+            "episodes_to_recover": "Int64",
+            "swarm": "int64",
+            "damage": "int64",
+            "after_episode": "int64",
+        }
+    )

@@ -42,32 +42,42 @@ def _table_html(table: Table) -> str:
     body = []
     for row in table.frame.itertuples(index=False):
         cells = "".join(
-            f'<td class="r">{escape(str(v))}</td>' if c in table.right
+            f'<td class="r">{escape(str(v))}</td>'
+            if c in table.right
             else f"<td>{escape(str(v))}</td>"
             for c, v in zip(cols, row, strict=True)
         )
         body.append(f"<tr>{cells}</tr>")
-    return (f"<h3>{escape(table.title)}</h3>\n<table><thead><tr>{head}</tr></thead>"
-            f"<tbody>{''.join(body)}</tbody></table>")
+    return (
+        f"<h3>{escape(table.title)}</h3>\n<table><thead><tr>{head}</tr></thead>"
+        f"<tbody>{''.join(body)}</tbody></table>"
+    )
 
 
 def _section(s: RunSection, anchor: str) -> str:
     m, summ = s.metrics, s.metrics.summary
-    damage = ", ".join(f"{d.kind} after episode {d.after_episode}"
-                       for d in m.damage.itertuples(index=False)) or "none"
-    meta = (f"file <code>{escape(str(m.path or '-'))}</code> &middot; scenario "
-            f"<b>{escape(str(summ.get('scenario') or '-'))}</b> &middot; {summ['episodes']} "
-            f"episodes &middot; teachers {escape(', '.join(m.teachers))}"
-            f"{' (one mixed swarm)' if summ.get('mix') else ''} &middot; damage: "
-            f"{escape(damage)} &middot; XBT trace: {'yes' if m.traced else 'no'}")
+    damage = (
+        ", ".join(
+            f"{d.kind} after episode {d.after_episode}" for d in m.damage.itertuples(index=False)
+        )
+        or "none"
+    )
+    meta = (
+        f"file <code>{escape(str(m.path or '-'))}</code> &middot; scenario "
+        f"<b>{escape(str(summ.get('scenario') or '-'))}</b> &middot; {summ['episodes']} "
+        f"episodes &middot; teachers {escape(', '.join(m.teachers))}"
+        f"{' (one mixed swarm)' if summ.get('mix') else ''} &middot; damage: "
+        f"{escape(damage)} &middot; XBT trace: {'yes' if m.traced else 'no'}"
+    )
     parts = [f'<h2 id="{escape(anchor)}">{escape(m.name)}</h2>', f'<p class="meta">{meta}</p>']
     parts += [f'<p class="warn">warning: {escape(w)}</p>' for w in m.warnings]
     parts += [_table_html(t) for t in s.tables]
     for title, src in s.images.items():
         parts.append(f'<h3>{escape(title)}</h3>\n<img src="{escape(src)}" alt="{escape(title)}">')
     if s.files:
-        links = " &middot; ".join(f'<a href="{escape(f)}">{escape(f.rsplit("/", 1)[-1])}</a>'
-                                  for f in s.files)
+        links = " &middot; ".join(
+            f'<a href="{escape(f)}">{escape(f.rsplit("/", 1)[-1])}</a>' for f in s.files
+        )
         parts.append(f'<p class="meta">data: {links}</p>')
     return "\n".join(parts)
 
@@ -90,12 +100,18 @@ def render_index(
         The HTML text.
     """
     anchors = [f"run-{i}" for i in range(len(sections))]
-    toc = " &middot; ".join(f'<a href="#{a}">{escape(s.metrics.name)}</a>'
-                            for a, s in zip(anchors, sections, strict=True))
-    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-             "<title>edlc report</title>", f"<style>{_CSS}</style></head><body>",
-             "<h1>edlc report</h1>",
-             f'<p class="meta">{len(sections)} run(s): {toc}</p>']
+    toc = " &middot; ".join(
+        f'<a href="#{a}">{escape(s.metrics.name)}</a>'
+        for a, s in zip(anchors, sections, strict=True)
+    )
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        "<title>edlc report</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>edlc report</h1>",
+        f'<p class="meta">{len(sections)} run(s): {toc}</p>',
+    ]
     if combined is not None and len(combined.frame):
         parts.append(_table_html(combined))
         if combined_image:

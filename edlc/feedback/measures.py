@@ -37,8 +37,16 @@ __all__ = [
     "xbt_failures",
 ]
 
-DAMAGE_COLUMNS = ["damage", "after_episode", "episode", "tick", "kind", "edges_removed",
-                  "edges_added", "cost_noise"]
+DAMAGE_COLUMNS = [
+    "damage",
+    "after_episode",
+    "episode",
+    "tick",
+    "kind",
+    "edges_removed",
+    "edges_added",
+    "cost_noise",
+]
 EDGE_COLUMNS = ["src", "dst", "kind", "true_cost", "model_cost", "error", "abs_error"]
 XBT_COLUMNS = ["node", "visits", "failed", "succeeded", "running", "failed_share"]
 
@@ -65,9 +73,17 @@ def damage_events(
             after = int(e.episode) - 1
             if after < 1:  # no episode before it: nothing to recover from
                 continue
-            rows.append({"after_episode": after, "episode": int(e.episode), "tick": int(e.tick),
-                         "kind": str(e.kind), "edges_removed": int(e.edges_removed),
-                         "edges_added": int(e.edges_added), "cost_noise": float(e.cost_noise)})
+            rows.append(
+                {
+                    "after_episode": after,
+                    "episode": int(e.episode),
+                    "tick": int(e.tick),
+                    "kind": str(e.kind),
+                    "edges_removed": int(e.edges_removed),
+                    "edges_added": int(e.edges_added),
+                    "cost_noise": float(e.cost_noise),
+                }
+            )
     elif scenario:
         episodes = int(scenario.get("episodes") or 0)
         for event in scenario.get("damage") or ():
@@ -80,15 +96,30 @@ def damage_events(
                 kind = "catastrophic"
             for after in afters:
                 if 1 <= after < episodes:
-                    rows.append({"after_episode": after, "episode": after + 1, "tick": -1,
-                                 "kind": kind, "edges_removed": -1, "edges_added": -1,
-                                 "cost_noise": float(event.get("cost_noise") or 0.0)})
+                    rows.append(
+                        {
+                            "after_episode": after,
+                            "episode": after + 1,
+                            "tick": -1,
+                            "kind": kind,
+                            "edges_removed": -1,
+                            "edges_added": -1,
+                            "cost_noise": float(event.get("cost_noise") or 0.0),
+                        }
+                    )
         rows.sort(key=lambda r: r["after_episode"])
     frame = pd.DataFrame(rows, columns=DAMAGE_COLUMNS[1:])
     frame.insert(0, "damage", np.arange(len(frame), dtype=np.int64))
-    return frame.astype({"after_episode": "int64", "episode": "int64", "tick": "int64",
-                         "edges_removed": "int64", "edges_added": "int64",
-                         "cost_noise": "float64"})
+    return frame.astype(
+        {
+            "after_episode": "int64",
+            "episode": "int64",
+            "tick": "int64",
+            "edges_removed": "int64",
+            "edges_added": "int64",
+            "cost_noise": "float64",
+        }
+    )
 
 
 def recovery(
@@ -122,10 +153,14 @@ def recovery(
     if until is not None:
         post_mask &= idx <= until
     post = r[post_mask]
-    out: dict[str, Any] = {"pre_level": float("nan"), "threshold": float("nan"),
-                           "first_after": float(post.iloc[0]) if len(post) else float("nan"),
-                           "worst_after": float("nan"),
-                           "recovered_episode": None, "episodes_to_recover": None}
+    out: dict[str, Any] = {
+        "pre_level": float("nan"),
+        "threshold": float("nan"),
+        "first_after": float(post.iloc[0]) if len(post) else float("nan"),
+        "worst_after": float("nan"),
+        "recovered_episode": None,
+        "episodes_to_recover": None,
+    }
     if not len(pre):
         return out
     level = float(pre.mean())
@@ -168,11 +203,17 @@ def recovery_rows(
     rows: list[dict[str, Any]] = []
     for labels, rewards in series:
         for i, (after, kind) in enumerate(zip(afters, kinds, strict=True)):
-            later = [a for a in afters[i + 1:] if a > after]
+            later = [a for a in afters[i + 1 :] if a > after]
             until = later[0] if later else None
-            rows.append({**labels, "damage": i, "after_episode": after, "kind": kind,
-                         **recovery(rewards, after, until=until, window=window,
-                                    fraction=fraction)})
+            rows.append(
+                {
+                    **labels,
+                    "damage": i,
+                    "after_episode": after,
+                    "kind": kind,
+                    **recovery(rewards, after, until=until, window=window, fraction=fraction),
+                }
+            )
     return rows
 
 
@@ -211,8 +252,9 @@ def edges_wrong(model: pd.DataFrame, truth: pd.DataFrame, *, tol: float = 1e-9) 
     both["abs_error"] = error.abs()
     wrong = both[(both["kind"] != "cost") | (both["abs_error"] > tol)].copy()
     wrong["_order"] = wrong["kind"].map(_KIND_ORDER)
-    wrong = wrong.sort_values(["_order", "abs_error", "src", "dst"],
-                              ascending=[True, False, True, True], kind="stable")
+    wrong = wrong.sort_values(
+        ["_order", "abs_error", "src", "dst"], ascending=[True, False, True, True], kind="stable"
+    )
     wrong = wrong[EDGE_COLUMNS].reset_index(drop=True)
     return wrong.astype({"src": "int64", "dst": "int64", "kind": "str"})
 
@@ -264,6 +306,7 @@ def xbt_failures(trace: pd.DataFrame, by: Sequence[str] = ()) -> pd.DataFrame:
     g = f.groupby(keys, sort=True, observed=True)[["visits", "failed", "succeeded", "running"]]
     out = g.sum().reset_index()
     out["failed_share"] = out["failed"] / out["visits"]
-    out = out.sort_values([*by, "failed", "node"], ascending=[True] * len(by) + [False, True],
-                          kind="stable").reset_index(drop=True)
+    out = out.sort_values(
+        [*by, "failed", "node"], ascending=[True] * len(by) + [False, True], kind="stable"
+    ).reset_index(drop=True)
     return out[[*by, *XBT_COLUMNS]]

@@ -34,12 +34,27 @@ from edlc.feedback.summary import build_summary, metrics_long, summary_table
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.record.reader import Run
 
-__all__ = ["METRIC_SCHEMAS", "ReportError", "RunMetrics", "load_run", "metrics_long",
-           "run_metrics", "summary_table"]
+__all__ = [
+    "METRIC_SCHEMAS",
+    "ReportError",
+    "RunMetrics",
+    "load_run",
+    "metrics_long",
+    "run_metrics",
+    "summary_table",
+]
 
-METRIC_SCHEMAS = ("edlc.EpisodeSummary", "edlc.SwarmState", "edlc.SampleBatch",
-                  "edlc.TeacherModel", "edlc.GraphSnapshot", "edlc.WorldEvent", "edlc.XbtTrace")
+METRIC_SCHEMAS = (
+    "edlc.EpisodeSummary",
+    "edlc.SwarmState",
+    "edlc.SampleBatch",
+    "edlc.TeacherModel",
+    "edlc.GraphSnapshot",
+    "edlc.WorldEvent",
+    "edlc.XbtTrace",
+)
 """Schemas of the topics the metrics are computed from (the others are not read)."""
+
 
 @dataclass
 class RunMetrics:
@@ -97,9 +112,15 @@ class RunMetrics:
 
     def tables(self) -> dict[str, pd.DataFrame]:
         """The frames by name (the report's CSV/Parquet file names)."""
-        return {"episodes": self.episodes, "swarm_episodes": self.swarm_episodes,
-                "recovery": self.recovery, "trust": self.trust, "damage": self.damage,
-                "edges_wrong": self.edges_wrong, "xbt_failures": self.xbt_failures}
+        return {
+            "episodes": self.episodes,
+            "swarm_episodes": self.swarm_episodes,
+            "recovery": self.recovery,
+            "trust": self.trust,
+            "damage": self.damage,
+            "edges_wrong": self.edges_wrong,
+            "xbt_failures": self.xbt_failures,
+        }
 
     def reward_series(self, teacher: str | None = None, swarm: int | None = None) -> pd.Series:
         """Reward per episode (indexed by episode) of a teacher, or of a swarm's total.
@@ -115,13 +136,20 @@ class RunMetrics:
             f = self.swarm_episodes[self.swarm_episodes["swarm"] == (swarm or 0)]
         else:
             if teacher not in self.teachers:
-                raise KeyError(f"no teacher {teacher!r} in run {self.name} "
-                               f"(teachers: {', '.join(self.teachers)})")
+                raise KeyError(
+                    f"no teacher {teacher!r} in run {self.name} "
+                    f"(teachers: {', '.join(self.teachers)})"
+                )
             f = self.episodes[self.episodes["teacher"] == teacher]
         return f.set_index("episode")["reward"].sort_index()
 
-    def reward_mean(self, teacher: str | None = None, first: int | None = None,
-                    last: int | None = None, swarm: int | None = None) -> float:
+    def reward_mean(
+        self,
+        teacher: str | None = None,
+        first: int | None = None,
+        last: int | None = None,
+        swarm: int | None = None,
+    ) -> float:
         """Mean reward over episodes ``first..last`` (inclusive; ``None``: open end).
 
         Args:
@@ -177,8 +205,11 @@ def run_metrics(
         NotMcapError: The file is not an MCAP file.
         OSError: The file cannot be read.
     """
-    run = load_run(path_or_run, warn=warn) if isinstance(path_or_run, str | os.PathLike) \
+    run = (
+        load_run(path_or_run, warn=warn)
+        if isinstance(path_or_run, str | os.PathLike)
         else path_or_run
+    )
     path = Path(run.path) if run.path else None
     config = dict(run.info.config)
     ep, teachers = episode_frame(run, config)
@@ -191,16 +222,28 @@ def run_metrics(
     edges, edge = edge_frames(run, teachers)
     trace = topic_frames(run, "edlc.XbtTrace")
     traced = trace is not None and len(trace) > 0
-    xbt = xbt_failures(trace, by=("swarm",)) if traced else xbt_failures(pd.DataFrame(),
-                                                                          by=("swarm",))
+    xbt = (
+        xbt_failures(trace, by=("swarm",))
+        if traced
+        else xbt_failures(pd.DataFrame(), by=("swarm",))
+    )
     if traced:
         xbt.insert(1, "teachers", xbt["swarm"].map(lambda s: "+".join(labels.get(int(s), []))))
     m = RunMetrics(
-        name=name or (path.stem if path else "run"), path=path, config=config,
-        teachers=[t for t in teachers if t in set(ep["teacher"])], damage=damage, episodes=ep,
-        swarm_episodes=swarms, recovery=recovery_frame(ep, swarms, labels, damage),
-        trust=trust_frame(ep, follow, teachers), edges_wrong=edges, xbt_failures=xbt,
-        summary={}, traced=traced, warnings=list(run.warnings),
+        name=name or (path.stem if path else "run"),
+        path=path,
+        config=config,
+        teachers=[t for t in teachers if t in set(ep["teacher"])],
+        damage=damage,
+        episodes=ep,
+        swarm_episodes=swarms,
+        recovery=recovery_frame(ep, swarms, labels, damage),
+        trust=trust_frame(ep, follow, teachers),
+        edges_wrong=edges,
+        xbt_failures=xbt,
+        summary={},
+        traced=traced,
+        warnings=list(run.warnings),
     )
     m.summary = build_summary(m, edge)
     return m

@@ -18,12 +18,26 @@ import numpy as np
 
 from edlc.feedback.metrics import RunMetrics
 
-__all__ = ["combined_reward_plot", "epsilon_plot", "reward_plot", "teacher_color",
-           "trust_plot", "write_plots"]
+__all__ = [
+    "combined_reward_plot",
+    "epsilon_plot",
+    "reward_plot",
+    "teacher_color",
+    "trust_plot",
+    "write_plots",
+]
 
 _FIXED = {"oracle": "tab:blue", "dp": "tab:red", "dp-red": "tab:red", "dp-black": "black"}
-_CYCLE = ("tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
-          "tab:cyan", "tab:gray")
+_CYCLE = (
+    "tab:green",
+    "tab:orange",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+    "tab:gray",
+)
 _DPI = 100
 _SIZE = (8.0, 4.5)
 
@@ -48,8 +62,13 @@ def _save(fig: Any, path: Path) -> Path:
 
 def _mark_damage(ax: Any, m: RunMetrics, label: bool = True) -> None:
     for i, d in enumerate(m.damage.itertuples(index=False)):
-        ax.axvline(d.after_episode + 0.5, color="0.4", linestyle=":", linewidth=1.2,
-                   label="damage" if label and i == 0 else None)
+        ax.axvline(
+            d.after_episode + 0.5,
+            color="0.4",
+            linestyle=":",
+            linewidth=1.2,
+            label="damage" if label and i == 0 else None,
+        )
 
 
 def _teacher_series(m: RunMetrics, column: str) -> list[tuple[str, int, np.ndarray, np.ndarray]]:
@@ -73,19 +92,34 @@ def reward_plot(m: RunMetrics, path: Path) -> Path:
     fig, (ax,) = _figure()
     for name, i, x, y in _teacher_series(m, "reward"):
         ax.plot(x, y, color=teacher_color(name, i), linewidth=1.6, label=name)
-    mixed = {int(s): v["teachers"] for s, v in m.summary["swarms"].items()
-             if len(v["teachers"]) > 1}
+    mixed = {
+        int(s): v["teachers"] for s, v in m.summary["swarms"].items() if len(v["teachers"]) > 1
+    }
     for swarm, names in mixed.items():
         f = m.swarm_episodes[m.swarm_episodes["swarm"] == swarm]
-        ax.plot(f["episode"], f["reward"], color="0.5", linestyle="--", linewidth=1.4,
-                label=f"swarm {swarm} total ({'+'.join(names)})")
+        ax.plot(
+            f["episode"],
+            f["reward"],
+            color="0.5",
+            linestyle="--",
+            linewidth=1.4,
+            label=f"swarm {swarm} total ({'+'.join(names)})",
+        )
     rec = m.recovery[(m.recovery["scope"] == "teacher") & m.recovery["recovered_episode"].notna()]
     for k, r in enumerate(rec.itertuples(index=False)):
-        f = m.episodes[(m.episodes["teacher"] == r.teacher)
-                       & (m.episodes["episode"] == r.recovered_episode)]
+        f = m.episodes[
+            (m.episodes["teacher"] == r.teacher) & (m.episodes["episode"] == r.recovered_episode)
+        ]
         i = m.teachers.index(r.teacher) if r.teacher in m.teachers else 0
-        ax.plot(f["episode"], f["reward"], "o", markersize=9, markerfacecolor="none",
-                color=teacher_color(r.teacher, i), label="recovered (90%)" if k == 0 else None)
+        ax.plot(
+            f["episode"],
+            f["reward"],
+            "o",
+            markersize=9,
+            markerfacecolor="none",
+            color=teacher_color(r.teacher, i),
+            label="recovered (90%)" if k == 0 else None,
+        )
     _mark_damage(ax, m)
     ax.axhline(0.0, color="0.85", linewidth=0.8, zorder=0)
     ax.set_xlabel("episode")
@@ -126,12 +160,17 @@ def epsilon_plot(m: RunMetrics, path: Path) -> Path:
         bottom.plot(x[finite], y[finite], color=color, linewidth=1.6, marker=".", label=name)
         inf = np.isinf(y)
         if inf.any():  # an infinite error (e.g. failed moves): a mark at the top edge
-            bottom.plot(x[inf], np.full(inf.sum(), 0.96), linestyle="none", marker="^",
-                        color=color, transform=bottom.get_xaxis_transform())
+            bottom.plot(
+                x[inf],
+                np.full(inf.sum(), 0.96),
+                linestyle="none",
+                marker="^",
+                color=color,
+                transform=bottom.get_xaxis_transform(),
+            )
             labelled = True
     if labelled:
-        bottom.plot([], [], linestyle="none", marker="^", color="0.4",
-                    label="infinite (top edge)")
+        bottom.plot([], [], linestyle="none", marker="^", color="0.4", label="infinite (top edge)")
     for ax in (top, bottom):
         _mark_damage(ax, m, label=ax is top)
         ax.grid(True, alpha=0.3)
@@ -152,12 +191,23 @@ def combined_reward_plot(metrics: Sequence[RunMetrics], path: Path) -> Path:
     marked: set[int] = set()
     for k, m in enumerate(metrics):
         for name, i, x, y in _teacher_series(m, "reward"):
-            ax.plot(x, y, color=teacher_color(name, i), linestyle=styles[k % len(styles)],
-                    linewidth=1.4, label=f"{m.name}: {name}")
+            ax.plot(
+                x,
+                y,
+                color=teacher_color(name, i),
+                linestyle=styles[k % len(styles)],
+                linewidth=1.4,
+                label=f"{m.name}: {name}",
+            )
         for after in m.damage["after_episode"]:
             if int(after) not in marked:
-                ax.axvline(int(after) + 0.5, color="0.4", linestyle=":", linewidth=1.2,
-                           label=None if marked else "damage")
+                ax.axvline(
+                    int(after) + 0.5,
+                    color="0.4",
+                    linestyle=":",
+                    linewidth=1.2,
+                    label=None if marked else "damage",
+                )
                 marked.add(int(after))
     ax.set_xlabel("episode")
     ax.set_ylabel("total reward per episode")
@@ -169,6 +219,8 @@ def combined_reward_plot(metrics: Sequence[RunMetrics], path: Path) -> Path:
 
 def write_plots(m: RunMetrics, out_dir: Path) -> dict[str, Path]:
     """Write the plots of one run into ``out_dir``; returns name -> PNG path."""
-    return {"reward": reward_plot(m, out_dir / "reward.png"),
-            "trust": trust_plot(m, out_dir / "trust.png"),
-            "epsilon": epsilon_plot(m, out_dir / "epsilon.png")}
+    return {
+        "reward": reward_plot(m, out_dir / "reward.png"),
+        "trust": trust_plot(m, out_dir / "trust.png"),
+        "epsilon": epsilon_plot(m, out_dir / "epsilon.png"),
+    }

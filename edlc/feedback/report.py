@@ -90,8 +90,11 @@ def write_report(
         if plots:
             from edlc.feedback.plots import write_plots
 
-            titles = {"reward": "reward per episode", "trust": "trust and accepted plans",
-                      "epsilon": "epsilon and model error"}
+            titles = {
+                "reward": "reward per episode",
+                "trust": "trust and accepted plans",
+                "epsilon": "epsilon and model error",
+            }
             for key, path in write_plots(m, d).items():
                 images[titles[key]] = f"{name}/{path.name}"
         sections.append(RunSection(m, run_tables(m), images, files))
@@ -106,9 +109,14 @@ def write_report(
         combined_image = "rewards.png"
     combined = combined_table(metrics) if len(metrics) > 1 else None
     index = out / "index.html"
-    index.write_text(render_index(sections, combined, combined_image,
-                                  ["summary.csv", "summary.parquet", "summary.json",
-                                   "metrics.csv", "metrics.parquet"]))
+    index.write_text(
+        render_index(
+            sections,
+            combined,
+            combined_image,
+            ["summary.csv", "summary.parquet", "summary.json", "metrics.csv", "metrics.parquet"],
+        )
+    )
     return index
 
 
@@ -116,12 +124,22 @@ def _rich_table(table: Table) -> Any:
     from rich import box
     from rich.table import Table as RichTable
 
-    t = RichTable(title=table.title, title_justify="left", title_style="bold",
-                  box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 0))
+    t = RichTable(
+        title=table.title,
+        title_justify="left",
+        title_style="bold",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 0),
+    )
     for i, c in enumerate(table.frame.columns):
         numeric = c in table.right
-        t.add_column(str(c), justify="right" if numeric else "left", no_wrap=numeric or i == 0,
-                     overflow="fold")
+        t.add_column(
+            str(c),
+            justify="right" if numeric else "left",
+            no_wrap=numeric or i == 0,
+            overflow="fold",
+        )
     for row in table.frame.itertuples(index=False):
         t.add_row(*(str(v) for v in row))
     return t
@@ -141,10 +159,13 @@ def print_report(metrics: Sequence[RunMetrics], console: Any = None) -> None:
         s = m.summary
         damage = ", ".join(f"after episode {a}" for a in s["damage_after"]) or "none"
         console.rule(f"[bold]{m.name}[/bold]")
-        console.print(f"{m.path}  scenario {s.get('scenario')}, {s['episodes']} episodes, "
-                      f"teachers {', '.join(m.teachers)}{' (mixed)' if s['mix'] else ''}, "
-                      f"damage {damage}, XBT trace {'yes' if m.traced else 'no'}",
-                      markup=False, highlight=False)
+        console.print(
+            f"{m.path}  scenario {s.get('scenario')}, {s['episodes']} episodes, "
+            f"teachers {', '.join(m.teachers)}{' (mixed)' if s['mix'] else ''}, "
+            f"damage {damage}, XBT trace {'yes' if m.traced else 'no'}",
+            markup=False,
+            highlight=False,
+        )
         for table in run_tables(m):
             console.print(_rich_table(table))
     if len(metrics) > 1:
@@ -178,7 +199,12 @@ def metrics_json(metrics: Sequence[RunMetrics]) -> list[dict[str, Any]]:
         One dict per run: ``run``, ``path``, ``summary`` and ``tables`` (name -> list of row
         dicts; see :meth:`RunMetrics.tables`).
     """
-    return [{"run": m.name, "path": str(m.path) if m.path else None,
-             "summary": jsonable(m.summary),
-             "tables": {name: _records(f) for name, f in m.tables().items()}}
-            for m in metrics]
+    return [
+        {
+            "run": m.name,
+            "path": str(m.path) if m.path else None,
+            "summary": jsonable(m.summary),
+            "tables": {name: _records(f) for name, f in m.tables().items()},
+        }
+        for m in metrics
+    ]

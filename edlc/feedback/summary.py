@@ -51,11 +51,15 @@ def build_summary(m: RunMetrics, edge: dict[str, dict[str, Any]]) -> dict[str, A
     scenario = m.config.get("scenario") or {}
     rec = m.recovery
     out: dict[str, Any] = {
-        "run": m.name, "path": str(m.path) if m.path else None,
-        "scenario": scenario.get("name"), "episodes": int(m.episodes["episode"].nunique()),
+        "run": m.name,
+        "path": str(m.path) if m.path else None,
+        "scenario": scenario.get("name"),
+        "episodes": int(m.episodes["episode"].nunique()),
         "mix": bool(m.config.get("mix", False)),
-        "damage_after": [int(a) for a in m.damage["after_episode"]], "traced": m.traced,
-        "teachers": {}, "swarms": {},
+        "damage_after": [int(a) for a in m.damage["after_episode"]],
+        "traced": m.traced,
+        "teachers": {},
+        "swarms": {},
     }
     trust = m.trust.set_index("teacher") if len(m.trust) else m.trust
     for teacher in m.teachers:
@@ -64,33 +68,41 @@ def build_summary(m: RunMetrics, edge: dict[str, dict[str, Any]]) -> dict[str, A
             continue
         mine = rec[(rec["scope"] == "teacher") & (rec["teacher"] == teacher)]
         t = trust.loc[teacher]
-        item = _stats(f.set_index("episode")["reward"],
-                      [json_number(v) for v in mine["episodes_to_recover"]])
-        item.update({
-            "swarm": int(f["swarm"].iloc[0]),
-            "deliveries_total": int(f["deliveries"].sum()),
-            "failures_total": int(f["failures"].sum()),
-            "samples_total": int(f["samples"].sum()),
-            "samples_handed_total": int(f["samples_handed"].sum()),
-            "failed_samples_total": int(f["failed_samples"].sum()),
-            "epsilon_last": json_number(f["epsilon"].iloc[-1]),
-            "model_error_last": json_number(f["model_error"].iloc[-1]),
-            "trust_last": json_number(t["trust_last"]),
-            "acceptance_rate": json_number(t["acceptance_rate"]),
-            "accepted_share": json_number(t["accepted_share"]),
-            "follow_share": json_number(t["follow_share"]),
-        })
+        item = _stats(
+            f.set_index("episode")["reward"], [json_number(v) for v in mine["episodes_to_recover"]]
+        )
+        item.update(
+            {
+                "swarm": int(f["swarm"].iloc[0]),
+                "deliveries_total": int(f["deliveries"].sum()),
+                "failures_total": int(f["failures"].sum()),
+                "samples_total": int(f["samples"].sum()),
+                "samples_handed_total": int(f["samples_handed"].sum()),
+                "failed_samples_total": int(f["failed_samples"].sum()),
+                "epsilon_last": json_number(f["epsilon"].iloc[-1]),
+                "model_error_last": json_number(f["model_error"].iloc[-1]),
+                "trust_last": json_number(t["trust_last"]),
+                "acceptance_rate": json_number(t["acceptance_rate"]),
+                "accepted_share": json_number(t["accepted_share"]),
+                "follow_share": json_number(t["follow_share"]),
+            }
+        )
         e = edge.get(teacher, {})
         for key in ("missing_edges", "phantom_edges", "cost_mae", "cost_max_error"):
             item[key] = json_number(e.get(key))
         out["teachers"][teacher] = item
     for swarm, f in m.swarm_episodes.groupby("swarm"):
         r = recovery_rows([({}, f.set_index("episode")["reward"])], m.damage)
-        item = _stats(f.set_index("episode")["reward"],
-                      [json_number(x["episodes_to_recover"]) for x in r])
-        item.update({"teachers": [t for t in str(f["teachers"].iloc[0]).split("+") if t],
-                     "deliveries_total": int(f["deliveries"].sum()),
-                     "failures_total": int(f["failures"].sum())})
+        item = _stats(
+            f.set_index("episode")["reward"], [json_number(x["episodes_to_recover"]) for x in r]
+        )
+        item.update(
+            {
+                "teachers": [t for t in str(f["teachers"].iloc[0]).split("+") if t],
+                "deliveries_total": int(f["deliveries"].sum()),
+                "failures_total": int(f["failures"].sum()),
+            }
+        )
         if m.traced:
             x = m.xbt_failures
             item["xbt_failed_total"] = int(x.loc[x["swarm"] == swarm, "failed"].sum())
@@ -109,8 +121,9 @@ def summary_table(metrics: list[RunMetrics]) -> pd.DataFrame:
         for teacher, item in m.summary["teachers"].items():
             row = {"run": m.name, "swarm": item["swarm"], "teacher": teacher}
             row.update({k: v for k, v in item.items() if k not in ("swarm", "recovery_episodes")})
-            row["recovery_episodes"] = ";".join("never" if v is None else str(v)
-                                                for v in item["recovery_episodes"])
+            row["recovery_episodes"] = ";".join(
+                "never" if v is None else str(v) for v in item["recovery_episodes"]
+            )
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -123,8 +136,15 @@ def _long_rows(run: str, scope: str, key: str, items: dict[str, Any]) -> list[di
             if isinstance(v, str):
                 continue
             name = metric if i is None else f"{metric}[{i}]"
-            rows.append({"run": run, "scope": scope, "key": key, "metric": name,
-                         "value": float("nan") if v is None else float(v)})
+            rows.append(
+                {
+                    "run": run,
+                    "scope": scope,
+                    "key": key,
+                    "metric": name,
+                    "value": float("nan") if v is None else float(v),
+                }
+            )
     return rows
 
 
@@ -138,8 +158,12 @@ def metrics_long(metrics: list[RunMetrics]) -> pd.DataFrame:
     rows: list[dict[str, Any]] = []
     for m in metrics:
         s = m.summary
-        run_items = {"episodes": s["episodes"], "mix": s["mix"], "traced": s["traced"],
-                     "damage_after": s["damage_after"]}
+        run_items = {
+            "episodes": s["episodes"],
+            "mix": s["mix"],
+            "traced": s["traced"],
+            "damage_after": s["damage_after"],
+        }
         rows += _long_rows(m.name, "run", "-", run_items)
         for name, item in s["teachers"].items():
             rows += _long_rows(m.name, "teacher", name, item)

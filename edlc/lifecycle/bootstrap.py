@@ -142,7 +142,10 @@ def init_teacher(
             "world_digest": world.digest(),
         }
         info = registry.register(
-            name, teacher, trainer=trainer, metrics=map_metrics(teacher.model, world),
+            name,
+            teacher,
+            trainer=trainer,
+            metrics=map_metrics(teacher.model, world),
             created_by=created_by,
         )
         move = registry.deploy(name, info.version) if deploy else None

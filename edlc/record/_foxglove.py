@@ -81,8 +81,9 @@ def encode_point_cloud(
     data = pts.tobytes()
     if not data:
         return timestamp_bytes(ns) + _template(frame_id)
-    return b"".join((timestamp_bytes(ns), _template(frame_id), _DATA_TAG,
-                     encode_varint(len(data)), data))
+    return b"".join(
+        (timestamp_bytes(ns), _template(frame_id), _DATA_TAG, encode_varint(len(data)), data)
+    )
 
 
 def encode_log(ns: int, level: int, message: str, name: str) -> bytes:

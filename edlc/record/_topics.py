@@ -99,9 +99,18 @@ class TopicWriters(WriterBase):
         _same_length(("node_x", "node_y"), (node_x, node_y))
         _same_length(("edge_src", "edge_dst", "edge_cost"), (edge_src, edge_dst, edge_cost))
         data = _ENC[S.GraphSnapshot].encode(
-            {"tick": tick, "episode": episode, "reason": reason, "node_x": node_x,
-             "node_y": node_y, "edge_src": edge_src, "edge_dst": edge_dst,
-             "edge_cost": edge_cost, "home": home, "victim_sites": victim_sites}
+            {
+                "tick": tick,
+                "episode": episode,
+                "reason": reason,
+                "node_x": node_x,
+                "node_y": node_y,
+                "edge_src": edge_src,
+                "edge_dst": edge_dst,
+                "edge_cost": edge_cost,
+                "home": home,
+                "victim_sites": victim_sites,
+            }
         )
         self._emit(topic, S.GraphSnapshot, tick, data, episode)
 
@@ -132,11 +141,19 @@ class TopicWriters(WriterBase):
             log: Also write a WARNING ``foxglove.Log`` named ``world`` on ``/log``.
         """
         if not text:
-            text = (f"{kind} damage: -{edges_removed} +{edges_added} edges, "
-                    f"cost noise {cost_noise:g}")
+            text = (
+                f"{kind} damage: -{edges_removed} +{edges_added} edges, cost noise {cost_noise:g}"
+            )
         data = _ENC[S.WorldEvent].encode(
-            {"tick": tick, "episode": episode, "kind": kind, "edges_removed": edges_removed,
-             "edges_added": edges_added, "cost_noise": cost_noise, "text": text}
+            {
+                "tick": tick,
+                "episode": episode,
+                "kind": kind,
+                "edges_removed": edges_removed,
+                "edges_added": edges_added,
+                "cost_noise": cost_noise,
+                "text": text,
+            }
         )
         self._emit(topic, S.WorldEvent, tick, data, episode)
         if log:
@@ -181,9 +198,20 @@ class TopicWriters(WriterBase):
             (node, target, carrying, teacher, reward, activity, x, y, heading),
         )
         data = _STATE.encode(
-            {"tick": tick, "episode": episode, "swarm": swarm, "node": node, "target": target,
-             "carrying": carrying, "teacher": teacher, "reward": reward, "activity": activity,
-             "x": x, "y": y, "heading": heading}
+            {
+                "tick": tick,
+                "episode": episode,
+                "swarm": swarm,
+                "node": node,
+                "target": target,
+                "carrying": carrying,
+                "teacher": teacher,
+                "reward": reward,
+                "activity": activity,
+                "x": x,
+                "y": y,
+                "heading": heading,
+            }
         )
         self._emit(topic, S.SwarmState, tick, data, episode)
 
@@ -241,14 +269,25 @@ class TopicWriters(WriterBase):
         if _same_length(("robot", "kind", "value"), (robot, kind, value)) == 0:
             return False
         data = _REWARDS.encode(
-            {"tick": tick, "episode": episode, "swarm": swarm, "robot": robot,
-             "kind": _codes(kind, S.RewardKind, "reward kind"), "value": value}
+            {
+                "tick": tick,
+                "episode": episode,
+                "swarm": swarm,
+                "robot": robot,
+                "kind": _codes(kind, S.RewardKind, "reward kind"),
+                "value": value,
+            }
         )
         self._emit(topic, S.RewardEvents, tick, data, episode)
         return True
 
     def log(
-        self, tick: int, text: str, *, level: str | int = "info", name: str = "edlc",
+        self,
+        tick: int,
+        text: str,
+        *,
+        level: str | int = "info",
+        name: str = "edlc",
         topic: str = S.LOG_TOPIC,
     ) -> None:
         """Record a log line as a ``foxglove.Log`` (shown by Foxglove's Log panel, Rerun's TextLog).

@@ -68,17 +68,30 @@ class LearningWriters(WriterBase):
         Returns:
             Whether a message was written.
         """
-        columns = {"kind": kind, "sender": sender, "receiver": receiver, "entries": entries,
-                   "corrupted": corrupted, "dropped": dropped, "expected_reward": expected_reward,
-                   "epsilon": epsilon, "samples": samples, "accepted": accepted,
-                   "node": [""] * len(sender) if node is None else node}
+        columns = {
+            "kind": kind,
+            "sender": sender,
+            "receiver": receiver,
+            "entries": entries,
+            "corrupted": corrupted,
+            "dropped": dropped,
+            "expected_reward": expected_reward,
+            "epsilon": epsilon,
+            "samples": samples,
+            "accepted": accepted,
+            "node": [""] * len(sender) if node is None else node,
+        }
         if _same_length(tuple(columns), tuple(columns.values())) == 0:
             return False
         columns["kind"] = _codes(kind, S.MessageKind, "message kind")
-        lists = {k: np.asarray(v).tolist() if k not in ("sender", "receiver", "node") else list(v)
-                 for k, v in columns.items()}
-        items = [_ITEM.encode(dict(zip(lists, row, strict=True)))
-                 for row in zip(*lists.values(), strict=True)]
+        lists = {
+            k: np.asarray(v).tolist() if k not in ("sender", "receiver", "node") else list(v)
+            for k, v in columns.items()
+        }
+        items = [
+            _ITEM.encode(dict(zip(lists, row, strict=True)))
+            for row in zip(*lists.values(), strict=True)
+        ]
         data = _ENC[S.TeacherMessages].encode(
             {"tick": tick, "episode": episode, "swarm": swarm, "messages": items}
         )
@@ -124,10 +137,22 @@ class LearningWriters(WriterBase):
             topic: Topic to write to.
         """
         data = _ENC[S.EpisodeSummary].encode(
-            {"episode": episode, "tick": tick, "swarm": swarm, "teacher": teacher,
-             "reward": reward, "epsilon": epsilon, "model_error": model_error,
-             "samples": samples, "failures": failures, "robots": robots, "deliveries": deliveries,
-             "trust": trust, "plans_offered": plans_offered, "plans_accepted": plans_accepted}
+            {
+                "episode": episode,
+                "tick": tick,
+                "swarm": swarm,
+                "teacher": teacher,
+                "reward": reward,
+                "epsilon": epsilon,
+                "model_error": model_error,
+                "samples": samples,
+                "failures": failures,
+                "robots": robots,
+                "deliveries": deliveries,
+                "trust": trust,
+                "plans_offered": plans_offered,
+                "plans_accepted": plans_accepted,
+            }
         )
         self._emit(topic, S.EpisodeSummary, tick, data, episode)
 
@@ -167,9 +192,18 @@ class LearningWriters(WriterBase):
         if len(np.asarray(src)) == 0:
             return False
         data = _ENC[S.SampleBatch].encode(
-            {"tick": tick, "episode": episode, "swarm": swarm, "teacher": teacher,
-             "robot": robot, "sample_tick": sample_tick, "src": src, "dst": dst, "cost": cost,
-             "failed": failed}
+            {
+                "tick": tick,
+                "episode": episode,
+                "swarm": swarm,
+                "teacher": teacher,
+                "robot": robot,
+                "sample_tick": sample_tick,
+                "src": src,
+                "dst": dst,
+                "cost": cost,
+                "failed": failed,
+            }
         )
         self._emit(topic, S.SampleBatch, tick, data, episode)
         return True
@@ -204,9 +238,17 @@ class LearningWriters(WriterBase):
         """
         _same_length(("edge_src", "edge_dst", "edge_cost"), (edge_src, edge_dst, edge_cost))
         data = _ENC[S.TeacherModel].encode(
-            {"tick": tick, "episode": episode, "teacher": teacher, "version": version,
-             "epsilon": epsilon, "edge_src": edge_src, "edge_dst": edge_dst,
-             "edge_cost": edge_cost, "model_error": model_error}
+            {
+                "tick": tick,
+                "episode": episode,
+                "teacher": teacher,
+                "version": version,
+                "epsilon": epsilon,
+                "edge_src": edge_src,
+                "edge_dst": edge_dst,
+                "edge_cost": edge_cost,
+                "model_error": model_error,
+            }
         )
         self._emit(topic or S.model_topic(teacher), S.TeacherModel, tick, data, episode)
 
@@ -247,7 +289,11 @@ class LearningWriters(WriterBase):
             raise InvalidRecordError(f"node indices must be in 0..{len(key) - 1}")
         head = _TRACE.encode({"tick": tick, "episode": episode, "swarm": swarm})
         body = _TRACE.encode(
-            {"node": idx, "agent": agent, "status": _codes(status, S.XbtStatus, "status"),
-             "reward": reward}
+            {
+                "node": idx,
+                "agent": agent,
+                "status": _codes(status, S.XbtStatus, "status"),
+                "reward": reward,
+            }
         )
         self._emit(topic, S.XbtTrace, tick, head + table + body, episode)

@@ -79,8 +79,10 @@ def _optional_arrays(parsed: Sequence[Any], name: str, lengths: np.ndarray) -> n
     have = _lengths(parsed, name)
     if not have.any():
         return None
-    parts = [np.array(getattr(p, name), dtype=np.float64) if h == n else np.full(n, np.nan)
-             for p, h, n in zip(parsed, have, lengths, strict=True)]
+    parts = [
+        np.array(getattr(p, name), dtype=np.float64) if h == n else np.full(n, np.nan)
+        for p, h, n in zip(parsed, have, lengths, strict=True)
+    ]
     return np.concatenate(parts)
 
 
@@ -107,51 +109,63 @@ def _swarm_state(parsed: Sequence[Any]) -> Tables:
 
 def _rewards(parsed: Sequence[Any]) -> Tables:
     n = _lengths(parsed, "robot")
-    return {DEFAULT_TABLE: _frame({
-        "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
-        "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
-        "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
-        "robot": _arrays(parsed, "robot", np.int32),
-        "kind": _categorical(_arrays(parsed, "kind", np.int64), _REWARD_KINDS),
-        "value": _arrays(parsed, "value", np.float64),
-    })}
+    return {
+        DEFAULT_TABLE: _frame(
+            {
+                "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
+                "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
+                "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
+                "robot": _arrays(parsed, "robot", np.int32),
+                "kind": _categorical(_arrays(parsed, "kind", np.int64), _REWARD_KINDS),
+                "value": _arrays(parsed, "value", np.float64),
+            }
+        )
+    }
 
 
 def _sample_batches(parsed: Sequence[Any]) -> Tables:
     n = _lengths(parsed, "src")
-    return {DEFAULT_TABLE: _frame({
-        "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
-        "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
-        "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
-        "teacher": np.repeat(_strings(parsed, "teacher"), n),
-        "robot": _arrays(parsed, "robot", np.int32),
-        "sample_tick": _arrays(parsed, "sample_tick", np.int64),
-        "src": _arrays(parsed, "src", np.int32),
-        "dst": _arrays(parsed, "dst", np.int32),
-        "cost": _arrays(parsed, "cost", np.float64),
-        "failed": _arrays(parsed, "failed", np.bool_),
-    })}
+    return {
+        DEFAULT_TABLE: _frame(
+            {
+                "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
+                "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
+                "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
+                "teacher": np.repeat(_strings(parsed, "teacher"), n),
+                "robot": _arrays(parsed, "robot", np.int32),
+                "sample_tick": _arrays(parsed, "sample_tick", np.int64),
+                "src": _arrays(parsed, "src", np.int32),
+                "dst": _arrays(parsed, "dst", np.int32),
+                "cost": _arrays(parsed, "cost", np.float64),
+                "failed": _arrays(parsed, "failed", np.bool_),
+            }
+        )
+    }
 
 
 def _teacher_messages(parsed: Sequence[Any]) -> Tables:
     n = _lengths(parsed, "messages")
     items = [m for p in parsed for m in p.messages]
-    return {DEFAULT_TABLE: _frame({
-        "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
-        "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
-        "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
-        "kind": _categorical(_scalars(items, "kind", np.int64), _MESSAGE_KINDS),
-        "sender": _strings(items, "sender"),
-        "receiver": _strings(items, "receiver"),
-        "entries": _scalars(items, "entries", np.int64),
-        "corrupted": _scalars(items, "corrupted", np.int64),
-        "dropped": _scalars(items, "dropped", np.int64),
-        "expected_reward": _scalars(items, "expected_reward", np.float64),
-        "epsilon": _scalars(items, "epsilon", np.float64),
-        "samples": _scalars(items, "samples", np.int64),
-        "accepted": _scalars(items, "accepted", np.bool_),
-        "node": _strings(items, "node"),
-    })}
+    return {
+        DEFAULT_TABLE: _frame(
+            {
+                "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
+                "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
+                "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
+                "kind": _categorical(_scalars(items, "kind", np.int64), _MESSAGE_KINDS),
+                "sender": _strings(items, "sender"),
+                "receiver": _strings(items, "receiver"),
+                "entries": _scalars(items, "entries", np.int64),
+                "corrupted": _scalars(items, "corrupted", np.int64),
+                "dropped": _scalars(items, "dropped", np.int64),
+                "expected_reward": _scalars(items, "expected_reward", np.float64),
+                "epsilon": _scalars(items, "epsilon", np.float64),
+                "samples": _scalars(items, "samples", np.int64),
+                "accepted": _scalars(items, "accepted", np.bool_),
+                "node": _strings(items, "node"),
+            }
+        )
+    }
 
 
 def _edges(parsed: Sequence[Any], head: dict[str, Any]) -> pd.DataFrame:
@@ -164,9 +178,11 @@ def _edges(parsed: Sequence[Any], head: dict[str, Any]) -> pd.DataFrame:
 
 
 def _graph(parsed: Sequence[Any]) -> Tables:
-    head = {"tick": _scalars(parsed, "tick", np.int64),
-            "episode": _scalars(parsed, "episode", np.int32),
-            "reason": _strings(parsed, "reason")}
+    head = {
+        "tick": _scalars(parsed, "tick", np.int64),
+        "episode": _scalars(parsed, "episode", np.int32),
+        "reason": _strings(parsed, "reason"),
+    }
     n = _lengths(parsed, "node_x")
     node = _index_within(n)
     home = np.repeat(_scalars(parsed, "home", np.int32), n)
@@ -175,25 +191,29 @@ def _graph(parsed: Sequence[Any]) -> Tables:
     for p, s, k in zip(parsed, starts, n, strict=True):  # per snapshot, not per node
         sites = np.array(p.victim_sites, dtype=np.int64)
         victim[s + sites[(sites >= 0) & (sites < k)]] = True
-    nodes = _frame({
-        **{k: np.repeat(v, n) for k, v in head.items()},
-        "node": node,
-        "x": _arrays(parsed, "node_x", np.float64),
-        "y": _arrays(parsed, "node_y", np.float64),
-        "home": node == home,
-        "victim_site": victim,
-    })
+    nodes = _frame(
+        {
+            **{k: np.repeat(v, n) for k, v in head.items()},
+            "node": node,
+            "x": _arrays(parsed, "node_x", np.float64),
+            "y": _arrays(parsed, "node_y", np.float64),
+            "home": node == home,
+            "victim_site": victim,
+        }
+    )
     edges = _edges(parsed, head)
     return {DEFAULT_TABLE: edges, "edges": edges, "nodes": nodes}
 
 
 def _teacher_model(parsed: Sequence[Any]) -> Tables:
-    head = {"tick": _scalars(parsed, "tick", np.int64),
-            "episode": _scalars(parsed, "episode", np.int32),
-            "teacher": _strings(parsed, "teacher"),
-            "version": _strings(parsed, "version"),
-            "epsilon": _scalars(parsed, "epsilon", np.float64),
-            "model_error": _scalars(parsed, "model_error", np.float64)}
+    head = {
+        "tick": _scalars(parsed, "tick", np.int64),
+        "episode": _scalars(parsed, "episode", np.int32),
+        "teacher": _strings(parsed, "teacher"),
+        "version": _strings(parsed, "version"),
+        "epsilon": _scalars(parsed, "epsilon", np.float64),
+        "model_error": _scalars(parsed, "model_error", np.float64),
+    }
     return {DEFAULT_TABLE: _edges(parsed, head)}
 
 
@@ -212,15 +232,19 @@ def _xbt_trace(parsed: Sequence[Any]) -> Tables:
     node = pd.Categorical.from_codes(
         np.concatenate(codes) if codes else np.zeros(0, np.int64), categories=list(table)
     )
-    return {DEFAULT_TABLE: _frame({
-        "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
-        "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
-        "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
-        "node": node,
-        "agent": _arrays(parsed, "agent", np.int32),
-        "status": _categorical(_arrays(parsed, "status", np.int64), _STATUSES),
-        "reward": _arrays(parsed, "reward", np.float64),
-    })}
+    return {
+        DEFAULT_TABLE: _frame(
+            {
+                "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
+                "episode": np.repeat(_scalars(parsed, "episode", np.int32), n),
+                "swarm": np.repeat(_scalars(parsed, "swarm", np.int32), n),
+                "node": node,
+                "agent": _arrays(parsed, "agent", np.int32),
+                "status": _categorical(_arrays(parsed, "status", np.int64), _STATUSES),
+                "reward": _arrays(parsed, "reward", np.float64),
+            }
+        )
+    }
 
 
 def _one_row_per_message(parsed: Sequence[Any], message_class: Any) -> Tables:
@@ -245,10 +269,14 @@ def _one_row_per_message(parsed: Sequence[Any], message_class: Any) -> Tables:
 def _point_dtype(cloud: Any) -> np.dtype:
     kinds = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
     fields = [f for f in cloud.fields if f.type in kinds]
-    return np.dtype({"names": [f.name for f in fields],
-                     "formats": [kinds[f.type] for f in fields],
-                     "offsets": [f.offset for f in fields],
-                     "itemsize": max(cloud.point_stride, 1)})
+    return np.dtype(
+        {
+            "names": [f.name for f in fields],
+            "formats": [kinds[f.type] for f in fields],
+            "offsets": [f.offset for f in fields],
+            "itemsize": max(cloud.point_stride, 1),
+        }
+    )
 
 
 def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
@@ -261,18 +289,23 @@ def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     cols: dict[str, Any] = {"tick": np.repeat(ticks, n), "robot": _index_within(n)}
     names = blocks[0].dtype.names if blocks else ("x", "y", "z")
     for name in names or ():
-        cols[name] = (np.concatenate([b[name].astype(np.float64) for b in blocks])
-                      if blocks else np.zeros(0))
+        cols[name] = (
+            np.concatenate([b[name].astype(np.float64) for b in blocks]) if blocks else np.zeros(0)
+        )
     return {DEFAULT_TABLE: _frame(cols)}
 
 
 def _log(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
-    return {DEFAULT_TABLE: _frame({
-        "tick": ticks,
-        "level": _categorical(_scalars(parsed, "level", np.int64), _LEVELS),
-        "name": _strings(parsed, "name"),
-        "message": _strings(parsed, "message"),
-    })}
+    return {
+        DEFAULT_TABLE: _frame(
+            {
+                "tick": ticks,
+                "level": _categorical(_scalars(parsed, "level", np.int64), _LEVELS),
+                "name": _strings(parsed, "name"),
+                "message": _strings(parsed, "message"),
+            }
+        )
+    }
 
 
 _OWN: dict[str, Callable[[Sequence[Any]], Tables]] = {

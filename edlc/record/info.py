@@ -50,12 +50,20 @@ def _episode_rewards(run: Run) -> list[dict[str, Any]]:
             g = g.sort_values("episode")
             reward = g["reward"].to_numpy()
             best = int(g["episode"].to_numpy()[int(np.argmax(reward))])
-            rows.append({
-                "topic": topic, "swarm": int(swarm), "teacher": str(teacher),
-                "episodes": len(g), "first": float(reward[0]), "last": float(reward[-1]),
-                "mean": float(reward.mean()), "min": float(reward.min()),
-                "max": float(reward.max()), "best_episode": best,
-            })
+            rows.append(
+                {
+                    "topic": topic,
+                    "swarm": int(swarm),
+                    "teacher": str(teacher),
+                    "episodes": len(g),
+                    "first": float(reward[0]),
+                    "last": float(reward[-1]),
+                    "mean": float(reward.mean()),
+                    "min": float(reward.min()),
+                    "max": float(reward.max()),
+                    "best_episode": best,
+                }
+            )
     return rows
 
 
@@ -88,8 +96,11 @@ def run_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
     if run is None:  # no summary: read everything that can be read
         run = read_run(p, warn=False)
         counts = {t: i.count for t, i in run.topics.items()}
-        first, last, ticks = (None if run.last_tick is None else int(run.tick_values[0]),
-                              run.last_tick, run.ticks)
+        first, last, ticks = (
+            None if run.last_tick is None else int(run.tick_values[0]),
+            run.last_tick,
+            run.ticks,
+        )
     info = run.info
     has_summaries = bool(run.topics_with_schema("edlc.EpisodeSummary"))
     episodes = run.episodes if has_summaries or run.statistics is None else None
@@ -108,19 +119,28 @@ def run_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
         "ticks": ticks,
         "first_tick": None if first is None else int(first),
         "last_tick": None if last is None else int(last),
-        "duration_s": (0.0 if first is None or last is None
-                       else (int(last) - int(first)) * info.dt_ns / 1e9),
+        "duration_s": (
+            0.0 if first is None or last is None else (int(last) - int(first)) * info.dt_ns / 1e9
+        ),
         "episodes": episodes,
         "messages": int(sum(counts.values())),
-        "topics": [{"topic": t, "schema": run.topics[t].schema, "count": counts.get(t, 0)}
-                   for t in sorted(run.topics)],
-        "run": {"seed": info.seed, "config": _config_summary(info.config),
-                "design_digest": info.design_digest, "versions": info.versions,
-                "format": info.format},
+        "topics": [
+            {"topic": t, "schema": run.topics[t].schema, "count": counts.get(t, 0)}
+            for t in sorted(run.topics)
+        ],
+        "run": {
+            "seed": info.seed,
+            "config": _config_summary(info.config),
+            "design_digest": info.design_digest,
+            "versions": info.versions,
+            "format": info.format,
+        },
         "teachers": teachers,
         "episode_rewards": _episode_rewards(run),
-        "attachments": [{"name": a.name, "media_type": a.media_type, "bytes": len(a.data)}
-                        for a in run.attachments.values()],
+        "attachments": [
+            {"name": a.name, "media_type": a.media_type, "bytes": len(a.data)}
+            for a in run.attachments.values()
+        ],
     }
 
 
@@ -128,8 +148,10 @@ def _table(rows: list[list[str]], indent: str = "  ") -> list[str]:
     if not rows:
         return []
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return [indent + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-            for r in rows]
+    return [
+        indent + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+        for r in rows
+    ]
 
 
 def format_summary(s: dict[str, Any]) -> str:
@@ -153,12 +175,21 @@ def format_summary(s: dict[str, Any]) -> str:
     ]
     if s["episode_rewards"]:
         lines.append("episode rewards")
-        lines += _table([["swarm", "teacher", "episodes", "first", "last", "mean", "min", "max"]]
-                        + [[str(r["swarm"]), r["teacher"], str(r["episodes"]),
-                            *(f"{r[k]:.6g}" for k in ("first", "last", "mean", "min", "max"))]
-                           for r in s["episode_rewards"]])
+        lines += _table(
+            [["swarm", "teacher", "episodes", "first", "last", "mean", "min", "max"]]
+            + [
+                [
+                    str(r["swarm"]),
+                    r["teacher"],
+                    str(r["episodes"]),
+                    *(f"{r[k]:.6g}" for k in ("first", "last", "mean", "min", "max")),
+                ]
+                for r in s["episode_rewards"]
+            ]
+        )
     if s["attachments"]:
         lines.append("attachments")
-        lines += _table([[a["name"], a["media_type"], f"{a['bytes']} bytes"]
-                         for a in s["attachments"]])
+        lines += _table(
+            [[a["name"], a["media_type"], f"{a['bytes']} bytes"] for a in s["attachments"]]
+        )
     return "\n".join(lines)

@@ -73,8 +73,15 @@ class RunInfo:
                 values[key] = json.loads(raw)
             except ValueError:
                 values[key] = raw
-        known = {"dt_ns", "seed", "config", "versions", "teacher_versions", "design_digest",
-                 "format"}
+        known = {
+            "dt_ns",
+            "seed",
+            "config",
+            "versions",
+            "teacher_versions",
+            "design_digest",
+            "format",
+        }
         return cls(
             dt_ns=int(values.get("dt_ns") or 1),
             seed=values.get("seed"),
@@ -131,17 +138,26 @@ class Run:
         self.topics: dict[str, TopicInfo] = {}
         for topic, channel in sorted(self._channels.items()):
             schema = self._schemas.get(channel.schema_id)
-            self.topics[topic] = TopicInfo(topic, schema.name if schema else "",
-                                           channel.message_encoding,
-                                           len(self._messages.get(topic, ())))
-        times = (np.unique(np.fromiter((m.log_time for m in raw.messages), np.int64,
-                                       len(raw.messages))) if raw.messages else np.zeros(0))
+            self.topics[topic] = TopicInfo(
+                topic,
+                schema.name if schema else "",
+                channel.message_encoding,
+                len(self._messages.get(topic, ())),
+            )
+        times = (
+            np.unique(np.fromiter((m.log_time for m in raw.messages), np.int64, len(raw.messages)))
+            if raw.messages
+            else np.zeros(0)
+        )
         self._ticks = np.unique(times // self.info.dt_ns).astype(np.int64)
         self._tables: dict[str, dict[str, pd.DataFrame]] = {}
         if not raw.complete:
-            lost = ("no message is missing (only the summary was cut off)" if raw.data_complete
-                    else f"messages after byte {raw.bytes_read} of {raw.size} are lost "
-                         "(written after the last flush)")
+            lost = (
+                "no message is missing (only the summary was cut off)"
+                if raw.data_complete
+                else f"messages after byte {raw.bytes_read} of {raw.size} are lost "
+                "(written after the last flush)"
+            )
             self.warnings.append(
                 f"{raw.path} is incomplete (no valid summary; {raw.error or 'not closed'}): "
                 f"read by streaming, {len(raw.messages)} messages recovered; {lost}"
@@ -227,9 +243,12 @@ class Run:
         tables = self._tables.get(topic)
         if tables is None:
             channel = self._channels[topic]
-            tables = decode_tables(self._schemas.get(channel.schema_id),
-                                   channel.message_encoding, self._messages.get(topic, []),
-                                   self.dt_ns)
+            tables = decode_tables(
+                self._schemas.get(channel.schema_id),
+                channel.message_encoding,
+                self._messages.get(topic, []),
+                self.dt_ns,
+            )
             self._tables[topic] = tables
         name = table or DEFAULT_TABLE
         if name not in tables:
@@ -248,13 +267,15 @@ class Run:
         """
         self._check_topic(topic)
         channel = self._channels[topic]
-        return decode_messages(self._schemas.get(channel.schema_id), channel.message_encoding,
-                               self._messages.get(topic, []))
+        return decode_messages(
+            self._schemas.get(channel.schema_id),
+            channel.message_encoding,
+            self._messages.get(topic, []),
+        )
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else "incomplete"
-        return (f"Run({str(self.path)!r}, {state}, ticks={self.ticks}, "
-                f"topics={len(self.topics)})")
+        return f"Run({str(self.path)!r}, {state}, ticks={self.ticks}, topics={len(self.topics)})"
 
 
 def read_run(
@@ -295,4 +316,3 @@ def read_run(
         for text in run.warnings:
             warnings.warn(text, IncompleteRecordingWarning, stacklevel=2)
     return run
-

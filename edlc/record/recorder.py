@@ -33,7 +33,9 @@ __all__ = ["Recorder", "package_versions", "sha256_digest"]
 
 _VERSION_PACKAGES = ("edlc", "numpy", "scipy", "pandas", "mcap", "protobuf", "pymunk", "networkx")
 _COMPRESSION = {
-    "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE,
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
 }
 
 
@@ -178,7 +180,8 @@ class Recorder(TopicWriters, LearningWriters):
         schema_id = self._schema_ids.get(name)
         if schema_id is None:
             schema_id = self._writer.register_schema(
-                name=name, encoding=SchemaEncoding.Protobuf,
+                name=name,
+                encoding=SchemaEncoding.Protobuf,
                 data=S.file_descriptor_set(message_class),
             )
             self._schema_ids[name] = schema_id
@@ -252,7 +255,11 @@ class Recorder(TopicWriters, LearningWriters):
         self._writer.add_metadata(name, record)
 
     def add_attachment(
-        self, name: str, data: bytes | str, media_type: str = "application/octet-stream", *,
+        self,
+        name: str,
+        data: bytes | str,
+        media_type: str = "application/octet-stream",
+        *,
         tick: int = 0,
     ) -> None:
         """Attach a file (scenario, XBT design, teacher artifact); ``create_time`` is 0.
@@ -266,6 +273,9 @@ class Recorder(TopicWriters, LearningWriters):
         self._check_open()
         raw = data.encode() if isinstance(data, str) else bytes(data)
         self._writer.add_attachment(
-            create_time=0, log_time=int(tick) * self.dt_ns, name=name, media_type=media_type,
+            create_time=0,
+            log_time=int(tick) * self.dt_ns,
+            name=name,
+            media_type=media_type,
             data=raw,
         )

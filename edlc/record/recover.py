@@ -61,16 +61,20 @@ class RecoveryReport:
     def describe(self) -> str:
         """A short human-readable account (the lines ``edlc recover`` prints)."""
         last = "none" if self.last_tick is None else str(self.last_tick)
-        lines = [f"saved {self.messages} messages, {self.ticks} ticks (last tick {last}), "
-                 f"{self.metadata} metadata records, {self.attachments} attachments "
-                 f"-> {self.output}"]
+        lines = [
+            f"saved {self.messages} messages, {self.ticks} ticks (last tick {last}), "
+            f"{self.metadata} metadata records, {self.attachments} attachments "
+            f"-> {self.output}"
+        ]
         if self.input_complete:
             lines.append("nothing lost: the input was already complete")
         elif self.data_complete:
             lines.append("nothing lost: only the summary was missing (rebuilt)")
         else:
-            lines.append(f"lost: {self.size - self.bytes_read} bytes after byte {self.bytes_read}"
-                         " could not be read (data written after the last flush)")
+            lines.append(
+                f"lost: {self.size - self.bytes_read} bytes after byte {self.bytes_read}"
+                " could not be read (data written after the last flush)"
+            )
         return "\n".join(lines)
 
 
@@ -109,22 +113,30 @@ def recover(
             schema_ids = {0: 0}
             for sid in sorted(raw.schemas):
                 s = raw.schemas[sid]
-                schema_ids[sid] = writer.register_schema(name=s.name, encoding=s.encoding,
-                                                         data=s.data)
+                schema_ids[sid] = writer.register_schema(
+                    name=s.name, encoding=s.encoding, data=s.data
+                )
             channel_ids = {}
             for cid in sorted(raw.channels):
                 c = raw.channels[cid]
                 if c.schema_id not in schema_ids:
                     continue
                 channel_ids[cid] = writer.register_channel(
-                    topic=c.topic, message_encoding=c.message_encoding,
-                    schema_id=schema_ids[c.schema_id], metadata=dict(c.metadata),
+                    topic=c.topic,
+                    message_encoding=c.message_encoding,
+                    schema_id=schema_ids[c.schema_id],
+                    metadata=dict(c.metadata),
                 )
             for m in raw.metadata:
                 writer.add_metadata(m.name, dict(m.metadata))
             for a in raw.attachments:
-                writer.add_attachment(create_time=a.create_time, log_time=a.log_time,
-                                      name=a.name, media_type=a.media_type, data=a.data)
+                writer.add_attachment(
+                    create_time=a.create_time,
+                    log_time=a.log_time,
+                    name=a.name,
+                    media_type=a.media_type,
+                    data=a.data,
+                )
             written = []
             for msg in raw.messages:
                 out_id = channel_ids.get(msg.channel_id)
@@ -133,22 +145,32 @@ def recover(
                 writer.add_message(out_id, msg.log_time, msg.data, msg.publish_time, msg.sequence)
                 written.append(msg.log_time)
             times = np.unique(np.asarray(written, dtype=np.int64) // raw.dt_ns)
-            writer.add_metadata("edlc.recovered", {
-                "source": src.name,
-                "source_bytes": str(raw.size),
-                "bytes_read": str(raw.bytes_read),
-                "data_complete": str(raw.data_complete).lower(),
-                "messages": str(len(written)),
-            })
+            writer.add_metadata(
+                "edlc.recovered",
+                {
+                    "source": src.name,
+                    "source_bytes": str(raw.size),
+                    "bytes_read": str(raw.bytes_read),
+                    "data_complete": str(raw.data_complete).lower(),
+                    "messages": str(len(written)),
+                },
+            )
             writer.finish()
         os.replace(tmp, dst)
     finally:
         if tmp.exists():
             tmp.unlink()
     return RecoveryReport(
-        source=src, output=dst, messages=len(written), ticks=len(times),
-        last_tick=int(times[-1]) if len(times) else None, metadata=len(raw.metadata),
-        attachments=len(raw.attachments), input_complete=raw.complete,
-        data_complete=raw.data_complete, bytes_read=raw.bytes_read, size=raw.size,
+        source=src,
+        output=dst,
+        messages=len(written),
+        ticks=len(times),
+        last_tick=int(times[-1]) if len(times) else None,
+        metadata=len(raw.metadata),
+        attachments=len(raw.attachments),
+        input_complete=raw.complete,
+        data_complete=raw.data_complete,
+        bytes_read=raw.bytes_read,
+        size=raw.size,
         error=raw.error,
     )

@@ -112,9 +112,9 @@ def _has_footer(f: BinaryIO, size: int) -> bool:
         return False
     f.seek(size - len(MAGIC) - _FOOTER_LEN)
     tail = f.read(len(MAGIC) + _FOOTER_LEN)
-    return tail[-len(MAGIC):] == MAGIC and tail[0] == 0x02 and struct.unpack(
-        "<Q", tail[1:9]
-    )[0] == 20
+    return (
+        tail[-len(MAGIC) :] == MAGIC and tail[0] == 0x02 and struct.unpack("<Q", tail[1:9])[0] == 20
+    )
 
 
 def _dt_ns(metadata: list[Metadata]) -> int:
@@ -159,13 +159,17 @@ def _seeking(
         raw.attachments = list(reader.iter_attachments())
         raw.dt_ns = _dt_ns(raw.metadata)
         start, end = _bounds(raw.dt_ns, start, end)
-        wanted = None if topics is None else [c.topic for c in raw.channels.values()
-                                              if c.topic in topics]
+        wanted = (
+            None
+            if topics is None
+            else [c.topic for c in raw.channels.values() if c.topic in topics]
+        )
         if empty or (wanted is not None and not wanted):
             raw.messages = []
         else:
             raw.messages = [
-                m for _, _, m in reader.iter_messages(
+                m
+                for _, _, m in reader.iter_messages(
                     topics=wanted, starting_at=start, ending_before=end, log_time_order=False
                 )
             ]
@@ -194,8 +198,10 @@ def _streaming(
                     channel = raw.channels.get(record.channel_id)
                     ok = channel is not None and (topics is None or channel.topic in topics)
                     keep[record.channel_id] = ok
-                if ok and (lo is None or record.log_time >= lo) and (
-                    hi is None or record.log_time < hi
+                if (
+                    ok
+                    and (lo is None or record.log_time >= lo)
+                    and (hi is None or record.log_time < hi)
                 ):
                     raw.messages.append(record)
             elif isinstance(record, Channel):

@@ -79,15 +79,27 @@ class DiffReport:
         """JSON-ready summary."""
         first = self.first
         return {
-            "a": str(self.a), "b": str(self.b), "identical": self.identical,
+            "a": str(self.a),
+            "b": str(self.b),
+            "identical": self.identical,
             "complete": {"a": self.complete_a, "b": self.complete_b},
             "messages": {"a": self.messages[0], "b": self.messages[1]},
-            "first_difference": None if first is None else {
-                "tick": first.first_tick, "topic": first.topic, "index": first.first_index},
-            "topics": [{"topic": t.topic, "a": t.count_a, "b": t.count_b,
-                        "identical": t.identical, "first_difference_tick": t.first_tick,
-                        "first_difference_index": t.first_index,
-                        "schema_a": t.schema_a, "schema_b": t.schema_b} for t in self.topics],
+            "first_difference": None
+            if first is None
+            else {"tick": first.first_tick, "topic": first.topic, "index": first.first_index},
+            "topics": [
+                {
+                    "topic": t.topic,
+                    "a": t.count_a,
+                    "b": t.count_b,
+                    "identical": t.identical,
+                    "first_difference_tick": t.first_tick,
+                    "first_difference_index": t.first_index,
+                    "schema_a": t.schema_a,
+                    "schema_b": t.schema_b,
+                }
+                for t in self.topics
+            ],
         }
 
 
@@ -149,9 +161,9 @@ def diff_runs(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> DiffRepor
             index = 0
         tick = None
         if index is not None:
-            ticks = [m[index].log_time // _dt(r) for m, r in ((ma, ra), (mb, rb))
-                     if index < len(m)]
+            ticks = [m[index].log_time // _dt(r) for m, r in ((ma, ra), (mb, rb)) if index < len(m)]
             tick = int(min(ticks)) if ticks else 0
-        report.topics.append(TopicDiff(topic, len(ma), len(mb), index, tick,
-                                       sa.get(topic, ""), sb.get(topic, "")))
+        report.topics.append(
+            TopicDiff(topic, len(ma), len(mb), index, tick, sa.get(topic, ""), sb.get(topic, ""))
+        )
     return report

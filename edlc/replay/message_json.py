@@ -13,8 +13,10 @@ __all__ = ["message_fields"]
 
 def _enum_names(enum: Any) -> dict[int, str]:
     prefix = re.sub(r"(?<!^)(?=[A-Z])", "_", enum.name).upper() + "_"
-    return {v.number: (v.name[len(prefix):] if v.name.startswith(prefix) else v.name).lower()
-            for v in enum.values}
+    return {
+        v.number: (v.name[len(prefix) :] if v.name.startswith(prefix) else v.name).lower()
+        for v in enum.values
+    }
 
 
 def _finite(values: list[float]) -> list[float | None]:
@@ -26,8 +28,14 @@ def _point_columns(cloud: Any) -> dict[str, list[float | None]]:
     fields = [f for f in cloud.fields if f.type in kinds]
     if not fields or cloud.point_stride <= 0:
         return {}
-    dt = np.dtype({"names": [f.name for f in fields], "formats": [kinds[f.type] for f in fields],
-                   "offsets": [f.offset for f in fields], "itemsize": cloud.point_stride})
+    dt = np.dtype(
+        {
+            "names": [f.name for f in fields],
+            "formats": [kinds[f.type] for f in fields],
+            "offsets": [f.offset for f in fields],
+            "itemsize": cloud.point_stride,
+        }
+    )
     data = cloud.data[: len(cloud.data) - len(cloud.data) % dt.itemsize]
     points = np.frombuffer(data, dtype=dt)
     return {name: _finite(points[name].astype(np.float64).tolist()) for name in dt.names or ()}
@@ -61,8 +69,7 @@ def message_fields(message: Any) -> dict[str, Any]:
                 out[f.name] = message_fields(value) if message.HasField(f.name) else None
         elif f.type == f.TYPE_ENUM:
             names = _enum_names(f.enum_type)
-            out[f.name] = ([names.get(v, v) for v in value] if repeated
-                           else names.get(value, value))
+            out[f.name] = [names.get(v, v) for v in value] if repeated else names.get(value, value)
         elif f.type == f.TYPE_BYTES:
             out[f.name] = [bytes(v).hex() for v in value] if repeated else bytes(value).hex()
         elif f.type in (f.TYPE_DOUBLE, f.TYPE_FLOAT):

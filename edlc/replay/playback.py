@@ -118,8 +118,9 @@ class Selection:
             PlaybackError: A pattern is not a valid regular expression.
         """
         inc, exc = _regex(self.topics, "--topics"), _regex(self.exclude, "--exclude")
-        return lambda t: (inc is None or inc.search(t) is not None) and (
-            exc is None or exc.search(t) is None)
+        return lambda t: (
+            (inc is None or inc.search(t) is not None) and (exc is None or exc.search(t) is None)
+        )
 
 
 @dataclass(frozen=True)
@@ -158,8 +159,10 @@ def episode_spans(path: str | os.PathLike[str]) -> list[EpisodeSpan]:
         if schema == "edlc.EpisodeSummary":
             ends = g["max"].to_numpy()
             g["min"] = np.concatenate([[0], ends[:-1] + 1]) if len(ends) else ends
-        return [EpisodeSpan(int(e), i + 1, int(lo), int(hi))
-                for i, (e, lo, hi) in enumerate(zip(g.index, g["min"], g["max"], strict=True))]
+        return [
+            EpisodeSpan(int(e), i + 1, int(lo), int(hi))
+            for i, (e, lo, hi) in enumerate(zip(g.index, g["min"], g["max"], strict=True))
+        ]
     return []
 
 
@@ -211,8 +214,11 @@ def _swarm_table(run: Run, ticks: np.ndarray) -> pd.DataFrame:
         cols["other"] = (act < 0) | (act >= len(ACTIVITY_NAMES))
         df = df.assign(robots=1, **cols)
         g = df.groupby(["swarm", "tick"]).agg(
-            robots=("robots", "sum"), carrying=("carrying", "sum"), reward=("reward", "sum"),
-            **{k: (k, "sum") for k in cols})
+            robots=("robots", "sum"),
+            carrying=("carrying", "sum"),
+            reward=("reward", "sum"),
+            **{k: (k, "sum") for k in cols},
+        )
     else:
         events = [run.frame(t) for t in run.topics_with_schema("edlc.RewardEvents")]
         events = [e for e in events if not e.empty]
@@ -285,8 +291,11 @@ class Playback:
         decoded: list[Any] = [None] * len(raw.messages)
         for cid, idx in by_channel.items():
             channel = raw.channels[cid]
-            values = decode_messages(raw.schemas.get(channel.schema_id),
-                                     channel.message_encoding, [raw.messages[i] for i in idx])
+            values = decode_messages(
+                raw.schemas.get(channel.schema_id),
+                channel.message_encoding,
+                [raw.messages[i] for i in idx],
+            )
             for i, v in zip(idx, values, strict=True):
                 decoded[i] = v
         order = sorted(range(len(raw.messages)), key=lambda i: raw.messages[i].log_time)
@@ -295,13 +304,25 @@ class Playback:
         episodes = self.episode_of(ticks)
         for k, i in enumerate(order):
             m, value = raw.messages[i], decoded[i]
-            data = message_fields(value) if hasattr(value, "DESCRIPTOR") else {
-                "bytes": bytes(value).hex()}
-            episode = data.get("episode") if isinstance(data.get("episode"), int) else (
-                int(episodes[k]) if episodes[k] >= 0 else None)
-            yield {"topic": raw.channels[m.channel_id].topic, "tick": int(ticks[k]),
-                   "episode": episode, "sequence": m.sequence, "log_time": m.log_time,
-                   "publish_time": m.publish_time, "data": data}
+            data = (
+                message_fields(value)
+                if hasattr(value, "DESCRIPTOR")
+                else {"bytes": bytes(value).hex()}
+            )
+            episode = (
+                data.get("episode")
+                if isinstance(data.get("episode"), int)
+                else (int(episodes[k]) if episodes[k] >= 0 else None)
+            )
+            yield {
+                "topic": raw.channels[m.channel_id].topic,
+                "tick": int(ticks[k]),
+                "episode": episode,
+                "sequence": m.sequence,
+                "log_time": m.log_time,
+                "publish_time": m.publish_time,
+                "data": data,
+            }
 
     def episode_number(self, episode: int) -> int | None:
         """The number from 1 of a recorded episode (``None`` if the run has no such episode)."""
@@ -323,13 +344,18 @@ class Playback:
             for rec in table.to_dict("records"):
                 if has_state and pd.isna(rec["robots"]):
                     continue  # before the first state of this swarm
-                activity = ({k: int(rec[k]) for k in (*ACTIVITY_NAMES, "other")}
-                            if has_state else {})
-                rows.setdefault(int(rec["tick"]), []).append(SwarmRow(
-                    swarm=int(rec["swarm"]), robots=int(rec["robots"]) if has_state else 0,
-                    activity=activity, carrying=int(rec["carrying"]) if has_state else 0,
-                    reward=float(rec["reward"]), episode_reward=float(rec["episode_reward"]),
-                    total_reward=float(rec["total_reward"])))
+                activity = {k: int(rec[k]) for k in (*ACTIVITY_NAMES, "other")} if has_state else {}
+                rows.setdefault(int(rec["tick"]), []).append(
+                    SwarmRow(
+                        swarm=int(rec["swarm"]),
+                        robots=int(rec["robots"]) if has_state else 0,
+                        activity=activity,
+                        carrying=int(rec["carrying"]) if has_state else 0,
+                        reward=float(rec["reward"]),
+                        episode_reward=float(rec["episode_reward"]),
+                        total_reward=float(rec["total_reward"]),
+                    )
+                )
         kinds: dict[int, dict[str, int]] = {}
         for topic in self.run.topics_with_schema("edlc.TeacherMessages"):
             df = self.run.frame(topic)
@@ -347,15 +373,18 @@ class Playback:
         for tick, episode in zip(ticks.tolist(), episodes.tolist(), strict=True):
             now = {k: kinds.get(tick, {}).get(k, 0) for k in MESSAGE_KINDS}
             total = {k: total[k] + now[k] for k in MESSAGE_KINDS}
-            yield TickView(tick=tick, time_s=tick * self.run.dt_ns / 1e9,
-                           episode=numbers.get(episode), swarms=tuple(rows.get(tick, ())),
-                           messages=now, messages_total=dict(total),
-                           events=tuple(events.get(tick, ())))
+            yield TickView(
+                tick=tick,
+                time_s=tick * self.run.dt_ns / 1e9,
+                episode=numbers.get(episode),
+                swarms=tuple(rows.get(tick, ())),
+                messages=now,
+                messages_total=dict(total),
+                events=tuple(events.get(tick, ())),
+            )
 
 
-def open_playback(
-    path: str | os.PathLike[str], selection: Selection | None = None
-) -> Playback:
+def open_playback(path: str | os.PathLike[str], selection: Selection | None = None) -> Playback:
     """Select the messages of a run for playback.
 
     Args:
@@ -387,8 +416,11 @@ def open_playback(
     start, end = sel.start, sel.end
     if sel.episodes is not None:
         first, last = sel.episodes
-        chosen = [s for s in spans if (first is None or s.number >= first)
-                  and (last is None or s.number <= last)]
+        chosen = [
+            s
+            for s in spans
+            if (first is None or s.number >= first) and (last is None or s.number <= last)
+        ]
         if not chosen:
             have = f"episodes 1..{len(spans)}" if spans else "no episodes"
             raise PlaybackError(f"no episode in {first or ''}:{last or ''} (the run has {have})")
@@ -397,5 +429,13 @@ def open_playback(
         end = hi if end is None else min(end, hi)
     topics = sorted(t for t in head.topics if keep(t))
     raw = scan(p, set(topics), start, end)
-    return Playback(path=p, selection=sel, start=start, end=end, topics=topics, spans=spans,
-                    run=Run(raw, start, end), _raw=raw)
+    return Playback(
+        path=p,
+        selection=sel,
+        start=start,
+        end=end,
+        topics=topics,
+        spans=spans,
+        run=Run(raw, start, end),
+        _raw=raw,
+    )

@@ -120,8 +120,8 @@ def _cross_component_pairs(n: int, i: np.ndarray, j: np.ndarray) -> tuple[np.nda
     out_a, out_b = [], []
     for c in range(n_comp):
         for d in range(c + 1, n_comp):
-            a, b = np.meshgrid(members[c], members[d], indexing="ij")
-            a, b = a.ravel(), b.ravel()
+            grid_a, grid_b = np.meshgrid(members[c], members[d], indexing="ij")
+            a, b = grid_a.ravel(), grid_b.ravel()
             out_a.append(np.minimum(a, b))
             out_b.append(np.maximum(a, b))
     return np.concatenate(out_a).astype(np.int64), np.concatenate(out_b).astype(np.int64)

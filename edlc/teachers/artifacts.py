@@ -222,8 +222,9 @@ def teacher_from_artifact(data: bytes, meta: Mapping[str, Any] | None = None) ->
         raise ArtifactError("artifact bytes do not match their digest (corrupted or modified)")
     kind, state = artifact_kind(data)
     if meta is not None and meta.get("kind") not in (None, kind):
-        raise ArtifactError(f"artifact holds a {kind!r} teacher, its description says "
-                            f"{meta['kind']!r}")
+        raise ArtifactError(
+            f"artifact holds a {kind!r} teacher, its description says {meta['kind']!r}"
+        )
     factory = _KINDS.get(kind)
     if factory is None:
         raise ArtifactError(f"unknown teacher kind {kind!r} (known: {', '.join(teacher_kinds())})")

@@ -25,9 +25,9 @@ import numpy as np
 
 from edlc import portable_math
 from edlc.sim.graph import NavGraph
+from edlc.sim.rescue.samples import Samples, SamplesError
 from edlc.teachers.base import TeacherError, UpdateStats, scalar
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
-from edlc.sim.rescue.samples import Samples, SamplesError
 
 __all__ = ["DPTeacher", "EpsilonSchedule", "FoldStats", "fold_samples", "prediction_error"]
 

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from edlc.sim.graph import NavGraph
+from edlc.sim.rescue.samples import Samples
 from edlc.teachers.base import TeacherError, UpdateStats, scalar
 from edlc.teachers.dp import prediction_error
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
-from edlc.sim.rescue.samples import Samples
 
 __all__ = ["OracleTeacher"]
 

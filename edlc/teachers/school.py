@@ -271,7 +271,7 @@ class School:
         after the visit of the same tick) must judge the plans the trip was made with.
         """
         for r, t in sorted(set(zip(robot.tolist(), owner.tolist(), strict=True))):
-            groups = np.flatnonzero(arrays.teacher[r] == t) if t >= 0 else ()
+            groups = np.flatnonzero(arrays.teacher[r] == t) if t >= 0 else np.zeros(0, np.int64)
             if len(groups):
                 plan = self.book.plans[int(arrays.plan[r, groups[0]])]
                 self.used[r, t] = True

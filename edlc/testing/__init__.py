@@ -8,7 +8,8 @@
   tick-table runner for both engines;
 * :mod:`edlc.testing.fixtures`: stored fixture runs in a folder the caller names (record,
   re-simulate and compare, regenerate: ``edlc fixtures``);
-* :mod:`edlc.testing.dispatch`: this machine's restricted-CPU-dispatch variants (the check that a
+* :mod:`edlc.testing.dispatch` (imported on its own: ``python -m edlc.testing.dispatch``): this
+  machine's restricted-CPU-dispatch variants (the check that a
   recording does not depend on AVX-512, AVX2 or FMA code paths).
 
 Example::
@@ -18,14 +19,12 @@ Example::
 """
 
 from edlc.testing.checks import CheckError, DeterminismReport, check_determinism, check_world
-from edlc.testing.dispatch import DispatchVariant, variants
 from edlc.testing.fixtures import FixtureSpec, check_fixture, load_specs, update_fixtures
 from edlc.testing.scripted import ScriptWorld, run_both
 
 __all__ = [
     "CheckError",
     "DeterminismReport",
-    "DispatchVariant",
     "FixtureSpec",
     "ScriptWorld",
     "check_determinism",
@@ -34,5 +33,4 @@ __all__ = [
     "load_specs",
     "run_both",
     "update_fixtures",
-    "variants",
 ]

@@ -119,10 +119,14 @@ def check_determinism(
 
     spec: dict[str, Any] | None = None
     if not isinstance(config, RunConfig):
-        spec = {"scenario": str(config), "overrides": dict(overrides or {}),
-                "teachers": list(teachers)}
-        config = RunConfig(scenario=load_scenario(spec["scenario"], spec["overrides"]),
-                           teachers=tuple(teachers))
+        spec = {
+            "scenario": str(config),
+            "overrides": dict(overrides or {}),
+            "teachers": list(teachers),
+        }
+        config = RunConfig(
+            scenario=load_scenario(spec["scenario"], spec["overrides"]), teachers=tuple(teachers)
+        )
     digests: dict[str, str] = {}
     size = 0
     for i in range(max(2, int(repeats))):
@@ -141,8 +145,10 @@ def check_determinism(
     first = next(iter(digests.values()))
     differ = [name for name, d in digests.items() if d != first]
     if differ:
-        raise CheckError(f"not deterministic: {', '.join(differ)} differ from run 1 "
-                         f"({len(digests)} runs compared)")
+        raise CheckError(
+            f"not deterministic: {', '.join(differ)} differ from run 1 "
+            f"({len(digests)} runs compared)"
+        )
     return DeterminismReport(first, size, tuple(digests))
 
 
@@ -161,7 +167,10 @@ print(hashlib.sha256(buffer.getvalue()).hexdigest())
 def _digest_in_subprocess(spec: Mapping[str, Any], env: Mapping[str, str]) -> str:
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD, json.dumps(spec)],
-        env={**os.environ, **env}, capture_output=True, text=True, check=False,
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        check=False,
     )
     if proc.returncode != 0:
         tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]

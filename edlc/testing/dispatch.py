@@ -24,8 +24,18 @@ from dataclasses import dataclass, field
 __all__ = ["DispatchVariant", "active_targets", "variants"]
 
 # numpy >= 2.4 names its x86 dispatch targets by micro-architecture level; older numpy by feature.
-_AVX512 = ("X86_V4", "AVX512_SKX", "AVX512_CLX", "AVX512_CNL", "AVX512_ICL", "AVX512_SPR",
-           "AVX512F", "AVX512CD", "AVX512_KNL", "AVX512_KNM")
+_AVX512 = (
+    "X86_V4",
+    "AVX512_SKX",
+    "AVX512_CLX",
+    "AVX512_CNL",
+    "AVX512_ICL",
+    "AVX512_SPR",
+    "AVX512F",
+    "AVX512CD",
+    "AVX512_KNL",
+    "AVX512_KNM",
+)
 _AVX2 = ("X86_V3", "AVX2", "FMA3", "F16C", "AVX")
 _GLIBC_OFF = "glibc.cpu.hwcaps=-AVX,-AVX2,-FMA,-FMA4,-AVX512F,-AVX512VL,-AVX512BW,-AVX512DQ"
 
@@ -60,14 +70,18 @@ def variants() -> list[DispatchVariant]:
     avx2 = tuple(t for t in active if t in _AVX2)
     out = []
     if avx512:
-        out.append(DispatchVariant("no-avx512", {"NPY_DISABLE_CPU_FEATURES": " ".join(avx512)},
-                                   avx512))
+        out.append(
+            DispatchVariant("no-avx512", {"NPY_DISABLE_CPU_FEATURES": " ".join(avx512)}, avx512)
+        )
     if avx2 or avx512:
         off = avx2 + avx512
-        out.append(DispatchVariant(
-            "no-avx2", {"NPY_DISABLE_CPU_FEATURES": " ".join(off), "GLIBC_TUNABLES": _GLIBC_OFF},
-            off,
-        ))
+        out.append(
+            DispatchVariant(
+                "no-avx2",
+                {"NPY_DISABLE_CPU_FEATURES": " ".join(off), "GLIBC_TUNABLES": _GLIBC_OFF},
+                off,
+            )
+        )
     return out
 
 
@@ -78,8 +92,11 @@ def main(argv: list[str]) -> int:
         print("\n".join(found))
         return 0
     if argv[0] not in found:
-        print(f"error: no dispatch variant {argv[0]!r} on this machine (have: "
-              f"{', '.join(found) or 'none'})", file=sys.stderr)
+        print(
+            f"error: no dispatch variant {argv[0]!r} on this machine (have: "
+            f"{', '.join(found) or 'none'})",
+            file=sys.stderr,
+        )
         return 1
     print(found[argv[0]].env_words())
     return 0

@@ -17,8 +17,23 @@ FIXTURE = FIXTURE_DIR / "run.mcap"
 def separate_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A fresh run with one swarm per teacher (the fixture has one mixed swarm)."""
     path = tmp_path_factory.mktemp("sim") / "separate.mcap"
-    r = CliRunner().invoke(app, ["simulate", "-q", "-s", "small", "-t", "oracle,dp",
-                                 "--episodes", "3", "--ticks", "30", "-o", str(path)])
+    r = CliRunner().invoke(
+        app,
+        [
+            "simulate",
+            "-q",
+            "-s",
+            "small",
+            "-t",
+            "oracle,dp",
+            "--episodes",
+            "3",
+            "--ticks",
+            "30",
+            "-o",
+            str(path),
+        ],
+    )
     assert r.exit_code == 0, r.output
     return path
 
@@ -27,6 +42,5 @@ def separate_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def report(tmp_path_factory: pytest.TempPathFactory, separate_run: Path) -> tuple[Path, object]:
     """``edlc report FIXTURE SEPARATE --out DIR`` (with plots), run once: (DIR, result)."""
     out = tmp_path_factory.mktemp("report")
-    result = CliRunner().invoke(app, ["report", str(FIXTURE), str(separate_run), "--out",
-                                      str(out)])
+    result = CliRunner().invoke(app, ["report", str(FIXTURE), str(separate_run), "--out", str(out)])
     return out, result

@@ -56,14 +56,18 @@ def test_missing_file(tmp_path):
 def test_not_an_mcap_file(tmp_path):
     bad = tmp_path / "notes.mcap"
     bad.write_text("hello, not mcap\n")
-    one_line_error(runner.invoke(app, ["report", str(bad), "--out", str(tmp_path / "r")]),
-                   "notes.mcap", "not an MCAP file")
+    one_line_error(
+        runner.invoke(app, ["report", str(bad), "--out", str(tmp_path / "r")]),
+        "notes.mcap",
+        "not an MCAP file",
+    )
     assert not (tmp_path / "r").exists()  # nothing written for a bad input
 
 
 def test_a_directory(tmp_path):
-    one_line_error(runner.invoke(app, ["report", str(tmp_path), "--out", str(tmp_path / "r")]),
-                   "directory")
+    one_line_error(
+        runner.invoke(app, ["report", str(tmp_path), "--out", str(tmp_path / "r")]), "directory"
+    )
 
 
 def test_mcap_that_is_not_an_edlc_run(tmp_path):
@@ -75,13 +79,17 @@ def test_mcap_that_is_not_an_edlc_run(tmp_path):
         channel = w.register_channel("/other", "json", schema)
         w.add_message(channel, log_time=0, data=b"{}", publish_time=0)
         w.finish()
-    one_line_error(runner.invoke(app, ["report", str(path), "--out", str(tmp_path / "r")]),
-                   "other.mcap", "/episodes")
+    one_line_error(
+        runner.invoke(app, ["report", str(path), "--out", str(tmp_path / "r")]),
+        "other.mcap",
+        "/episodes",
+    )
 
 
 def test_same_run_twice_gets_two_directories(tmp_path):
-    r = runner.invoke(app, ["report", str(FIXTURE), str(FIXTURE), "--out", str(tmp_path),
-                            "--no-plots", "--json"])
+    r = runner.invoke(
+        app, ["report", str(FIXTURE), str(FIXTURE), "--out", str(tmp_path), "--no-plots", "--json"]
+    )
     assert r.exit_code == 0, r.output
     assert {p.name for p in tmp_path.iterdir() if p.is_dir()} == {"run", "run-2"}
     assert [d["run"] for d in json.loads(r.stdout)] == ["run", "run"]
@@ -96,8 +104,9 @@ def test_out_is_a_file_is_a_usage_error(tmp_path):
 
 def test_unwritable_out_is_one_line(tmp_path):
     (tmp_path / "taken").write_text("x")
-    r = runner.invoke(app, ["report", str(FIXTURE), "--out", str(tmp_path / "taken" / "sub"),
-                            "--no-plots"])
+    r = runner.invoke(
+        app, ["report", str(FIXTURE), "--out", str(tmp_path / "taken" / "sub"), "--no-plots"]
+    )
     one_line_error(r, "taken")
 
 
@@ -108,8 +117,9 @@ def test_no_run_is_a_usage_error():
 def test_truncated_run_is_reported_with_a_warning(tmp_path):
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(FIXTURE.read_bytes()[: FIXTURE.stat().st_size // 2])
-    r = runner.invoke(app, ["report", str(cut), "--out", str(tmp_path / "r"), "--no-plots",
-                            "--json"])
+    r = runner.invoke(
+        app, ["report", str(cut), "--out", str(tmp_path / "r"), "--no-plots", "--json"]
+    )
     assert r.exit_code == 0, r.output
     assert "warning:" in r.stderr and "incomplete" in r.stderr
     data = json.loads(r.stdout)

@@ -73,8 +73,12 @@ def test_recovery_without_episodes_before():
 
 
 @settings(max_examples=60, deadline=None)
-@given(level=st.floats(1.0, 1e5), before=st.integers(1, 8), low=st.integers(0, 6),
-       drop=st.floats(0.0, 0.85))
+@given(
+    level=st.floats(1.0, 1e5),
+    before=st.integers(1, 8),
+    low=st.integers(0, 6),
+    drop=st.floats(0.0, 0.85),
+)
 def test_recovery_property(level, before, low, drop):
     """A constant level, ``low`` episodes at ``drop`` x level, then the level again."""
     values = [level] * before + [drop * level] * low + [level] * 3
@@ -95,17 +99,26 @@ def test_recovery_rows_search_until_next_damage():
 
 # -- damage events -----------------------------------------------------------------------------
 def test_damage_events_from_recorded_events():
-    events = pd.DataFrame({"tick": [500, 250], "episode": [11, 6],
-                           "kind": ["periodic", "periodic"], "edges_removed": [3, 4],
-                           "edges_added": [1, 2], "cost_noise": [0.25, 0.25]})
+    events = pd.DataFrame(
+        {
+            "tick": [500, 250],
+            "episode": [11, 6],
+            "kind": ["periodic", "periodic"],
+            "edges_removed": [3, 4],
+            "edges_added": [1, 2],
+            "cost_noise": [0.25, 0.25],
+        }
+    )
     d = damage_events(events)
     assert list(d["after_episode"]) == [5, 10] and list(d["damage"]) == [0, 1]
     assert list(d["edges_removed"]) == [4, 3]
 
 
 def test_damage_events_from_schedule_when_no_topic():
-    scenario = {"episodes": 30, "damage": [{"every": 10, "cost_noise": 0.1},
-                                           {"after_episode": 15, "cost_noise": 0.5}]}
+    scenario = {
+        "episodes": 30,
+        "damage": [{"every": 10, "cost_noise": 0.1}, {"after_episode": 15, "cost_noise": 0.5}],
+    }
     d = damage_events(None, scenario)
     assert list(d["after_episode"]) == [10, 15, 20]
     assert list(d["kind"]) == ["periodic", "catastrophic", "periodic"]
@@ -155,15 +168,21 @@ def test_edges_wrong_counts_property(data):
 
 # -- XBT failures ------------------------------------------------------------------------------
 def test_xbt_failures_counts_failed_visits_per_node():
-    trace = pd.DataFrame({
-        "swarm": [0, 0, 0, 0, 0, 1],
-        "node": pd.Categorical(["a/move", "a/move", "a", "a/move", "a", "a"]),
-        "status": pd.Categorical(["failed", "failed", "succeeded", "running", "failed",
-                                  "failed"],
-                                 categories=["inactive", "succeeded", "failed", "running"]),
-    })
+    trace = pd.DataFrame(
+        {
+            "swarm": [0, 0, 0, 0, 0, 1],
+            "node": pd.Categorical(["a/move", "a/move", "a", "a/move", "a", "a"]),
+            "status": pd.Categorical(
+                ["failed", "failed", "succeeded", "running", "failed", "failed"],
+                categories=["inactive", "succeeded", "failed", "running"],
+            ),
+        }
+    )
     x = xbt_failures(trace, by=("swarm",))
     assert list(zip(x["swarm"], x["node"], x["failed"], x["visits"], strict=True)) == [
-        (0, "a/move", 2, 3), (0, "a", 1, 2), (1, "a", 1, 1)]
+        (0, "a/move", 2, 3),
+        (0, "a", 1, 2),
+        (1, "a", 1, 1),
+    ]
     assert x.iloc[0]["running"] == 1 and x.iloc[0]["failed_share"] == pytest.approx(2 / 3)
     assert xbt_failures(trace.iloc[:0]).empty

@@ -20,8 +20,15 @@ FIXTURE_DIR = Path(__file__).resolve().parents[2] / "datasets" / "fixtures" / "r
 FIXTURE = FIXTURE_DIR / "run.mcap"
 EXPECTED = FIXTURE_DIR / "expected_metrics.csv"
 PLOT_SIZES = {"reward.png": (800, 450), "trust.png": (800, 550), "epsilon.png": (800, 550)}
-TABLES = ("episodes", "swarm_episodes", "recovery", "trust", "damage", "edges_wrong",
-          "xbt_failures")
+TABLES = (
+    "episodes",
+    "swarm_episodes",
+    "recovery",
+    "trust",
+    "damage",
+    "edges_wrong",
+    "xbt_failures",
+)
 
 runner = CliRunner()
 
@@ -32,8 +39,9 @@ def compare_metrics(got: pd.DataFrame, expected: pd.DataFrame) -> None:
     got = got.astype({k: str for k in keys}).set_index(keys)["value"]
     expected = expected.astype({k: str for k in keys}).set_index(keys)["value"]
     assert list(got.index) == list(expected.index)
-    close = np.isclose(got.to_numpy(float), expected.to_numpy(float), rtol=1e-9, atol=1e-6,
-                       equal_nan=True)
+    close = np.isclose(
+        got.to_numpy(float), expected.to_numpy(float), rtol=1e-9, atol=1e-6, equal_nan=True
+    )
     wrong = got[~close]
     assert close.all(), f"metrics differ: {wrong.to_dict()} vs {expected[~close].to_dict()}"
 
@@ -47,9 +55,14 @@ def test_report_exits_zero_and_prints_tables(report):
     out, result = report
     assert result.exit_code == 0, result.output
     text = result.stdout
-    for title in ("reward per episode per teacher", "recovery after damage", "all runs",
-                  "teacher models vs the real graph", "edges the teachers' models get most",
-                  "XBT nodes that fail most"):
+    for title in (
+        "reward per episode per teacher",
+        "recovery after damage",
+        "all runs",
+        "teacher models vs the real graph",
+        "edges the teachers' models get most",
+        "XBT nodes that fail most",
+    ):
         assert title in text
     assert f"report: {out / 'index.html'}" in text
 
@@ -84,8 +97,9 @@ def test_index_html_references_plots_and_tables(report):
     out, _ = report
     html = (out / "index.html").read_text()
     images = re.findall(r'<img src="([^"]+)"', html)
-    assert sorted(images) == sorted([f"{d}/{n}" for d in ("run", "separate")
-                                     for n in PLOT_SIZES] + ["rewards.png"])
+    assert sorted(images) == sorted(
+        [f"{d}/{n}" for d in ("run", "separate") for n in PLOT_SIZES] + ["rewards.png"]
+    )
     for src in images:
         assert (out / src).is_file()
     for link in re.findall(r'<a href="([^"#]+)"', html):
@@ -110,21 +124,24 @@ def test_csv_and_parquet_hold_the_same_frames(report):
 
 def test_summary_json_is_strict_json(report):
     out, _ = report
-    data = json.loads((out / "run" / "summary.json").read_text(),
-                      parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    data = json.loads(
+        (out / "run" / "summary.json").read_text(),
+        parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"),
+    )
     assert set(data["teachers"]) == {"oracle", "dp", "braggart"}
     assert data["damage_after"] == [5] and data["traced"] is True
 
 
 def test_json_output_matches_the_api(tmp_path):
-    r = runner.invoke(app, ["report", str(FIXTURE), "--out", str(tmp_path), "--json",
-                            "--no-plots"])
+    r = runner.invoke(app, ["report", str(FIXTURE), "--out", str(tmp_path), "--json", "--no-plots"])
     assert r.exit_code == 0, r.output
     data = json.loads(r.stdout)
     m = run_metrics(FIXTURE)
     assert len(data) == 1 and data[0]["run"] == "run"
-    assert data[0]["summary"]["teachers"]["dp"]["recovery_episodes"] == \
-        m.summary["teachers"]["dp"]["recovery_episodes"]
+    assert (
+        data[0]["summary"]["teachers"]["dp"]["recovery_episodes"]
+        == m.summary["teachers"]["dp"]["recovery_episodes"]
+    )
     assert len(data[0]["tables"]["episodes"]) == len(m.episodes) == 30
     assert not list(tmp_path.glob("run/*.png"))
 
@@ -153,11 +170,12 @@ def test_run_metrics_internal_consistency():
     assert m.trust["follow_share"].sum() <= 1.0 + 1e-12
     # the swarm total is at least the sum of the teachers' shares' deliveries
     assert s["swarms"]["0"]["deliveries_total"] == sum(
-        t["deliveries_total"] for t in s["teachers"].values())
+        t["deliveries_total"] for t in s["teachers"].values()
+    )
     rec = m.recovery.set_index(["scope", "teacher"])
     dp_rec = rec.loc[("teacher", "dp")]
     level = dp.loc[1:5].mean()
     assert dp_rec["pre_level"] == pytest.approx(level)
     first = int(dp_rec["recovered_episode"])
     threshold = level - 0.1 * abs(level)
-    assert dp.loc[first] >= threshold and (dp.loc[6:first - 1] < threshold).all()
+    assert dp.loc[first] >= threshold and (dp.loc[6 : first - 1] < threshold).all()

@@ -101,13 +101,24 @@ WORLD = 2
 def after_catastrophe(tmp_path_factory):
     """A run whose world is damaged after episode 3, retrained; parent and child registered."""
     tmp = tmp_path_factory.mktemp("catastrophe")
-    path = record(tmp, "damaged", world_seed=WORLD, seed=WORLD, episodes=8,
-                  damage=[{"after_episode": 3, **CATASTROPHE}])
+    path = record(
+        tmp,
+        "damaged",
+        world_seed=WORLD,
+        seed=WORLD,
+        episodes=8,
+        damage=[{"after_episode": 3, **CATASTROPHE}],
+    )
     result = retrain([path], "dp")
     reg = Registry(tmp / "registry")
     parent = reg.register("dp", result.parent, trainer={"method": "initial"})
-    child = reg.register("dp", result.teacher, parent=parent.version,
-                         trainer={"method": "retrain"}, metrics=result.evaluation)
+    child = reg.register(
+        "dp",
+        result.teacher,
+        parent=parent.version,
+        trainer={"method": "retrain"},
+        metrics=result.evaluation,
+    )
     return tmp, path, result, reg, parent, child
 
 
@@ -122,8 +133,15 @@ def test_retrained_map_matches_the_damaged_world_better(after_catastrophe):
 def test_a_swarm_starts_better_with_the_retrained_version(after_catastrophe):
     tmp, damaged, _, reg, parent, child = after_catastrophe
     assert reg.lineage("dp", child.version)[0].version == parent.version
-    sc = load_scenario("small", {"world_seed": WORLD, "seed": 100, "episodes": 2,
-                                 "damage": [{"after_episode": 0, **CATASTROPHE}]})
+    sc = load_scenario(
+        "small",
+        {
+            "world_seed": WORLD,
+            "seed": 100,
+            "episodes": 2,
+            "damage": [{"after_episode": 0, **CATASTROPHE}],
+        },
+    )
     early = {}
     for info in (parent, child):
         out = tmp / f"start-{info.version}.mcap"

@@ -65,5 +65,7 @@ def python(code: str, *, env: dict[str, str] | None = None, **kwargs) -> subproc
     prelude = f"import sys\nsys.path.insert(0, {str(HERE)!r})\n"
     return subprocess.Popen(
         [sys.executable, "-c", prelude + textwrap.dedent(code)],
-        env=env, text=True, **kwargs,
+        env=env,
+        text=True,
+        **kwargs,
     )

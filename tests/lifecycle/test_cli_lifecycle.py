@@ -34,8 +34,12 @@ def filled(root) -> Registry:
     reg = Registry(root)
     reg.register("dp", dp_teacher(0))
     for v in (2, 3):
-        reg.register("dp", dp_teacher(v), parent=v - 1,
-                     runs=[RunRef(f"runs/{v}.mcap", sha(bytes([v])), (0, 99 * v))])
+        reg.register(
+            "dp",
+            dp_teacher(v),
+            parent=v - 1,
+            runs=[RunRef(f"runs/{v}.mcap", sha(bytes([v])), (0, 99 * v))],
+        )
     return reg
 
 
@@ -44,12 +48,25 @@ def test_init_teacher_then_list_show_and_load(root):
     assert r.exit_code == 0, r.output
     assert r.stdout.splitlines()[0].startswith("registered dp@1 (dp teacher for scenario small")
     assert r.stdout.splitlines()[1] == "deployed dp@1 (was none)"
-    r = edlc(root, "registry", "init-teacher", "orc", "--kind", "oracle", "-s", "small",
-             "--seed", "4", "--no-deploy")
+    r = edlc(
+        root,
+        "registry",
+        "init-teacher",
+        "orc",
+        "--kind",
+        "oracle",
+        "-s",
+        "small",
+        "--seed",
+        "4",
+        "--no-deploy",
+    )
     assert r.exit_code == 0 and "deployed" not in r.stdout
     listing = json.loads(edlc(root, "registry", "list", "--json").stdout)
     assert [(t["name"], t["kind"], t["versions"], t["aliases"]) for t in listing["teachers"]] == [
-        ("dp", "dp", [1], {"deployed": 1}), ("orc", "oracle", [1], {})]
+        ("dp", "dp", [1], {"deployed": 1}),
+        ("orc", "oracle", [1], {}),
+    ]
     text = edlc(root, "registry", "list").stdout.splitlines()
     assert text[0].split() == ["NAME", "KIND", "VERSIONS", "LATEST", "ALIASES"]
     assert text[1].split() == ["dp", "dp", "1", "1", "deployed->1"]
@@ -75,23 +92,35 @@ def test_deploy_and_rollback(root):
     assert edlc(root, "deploy", "dp").stdout == "deployed dp@3 (was dp@2)\n"  # latest
     assert edlc(root, "deploy", "dp@3").stdout == "deployed dp@3 (unchanged)\n"
     assert edlc(root, "deploy", "dp@1", "--alias", "candidate").stdout == (
-        "set dp@1 as candidate (was none)\n")
+        "set dp@1 as candidate (was none)\n"
+    )
     assert edlc(root, "deploy", "dp@candidate").stdout == "deployed dp@1 (was dp@3)\n"
     r = edlc(root, "deploy", "dp", "--rollback")
     assert (r.exit_code, r.stdout) == (0, "rolled back dp to dp@3 (was dp@1)\n")
     moved = json.loads(edlc(root, "deploy", "dp", "--rollback", "--json").stdout)
-    assert moved == {"name": "dp", "alias": "deployed", "version": 2, "previous": 3,
-                     "action": "rollback", "changed": True}
+    assert moved == {
+        "name": "dp",
+        "alias": "deployed",
+        "version": 2,
+        "previous": 3,
+        "action": "rollback",
+        "changed": True,
+    }
     r = edlc(root, "deploy", "dp", "--rollback")
     assert r.exit_code == 1
-    assert error_line(r) == ("error: dp: alias 'deployed' has no earlier target to roll back to "
-                             "(dp@2 is the first version it pointed at)")
+    assert error_line(r) == (
+        "error: dp: alias 'deployed' has no earlier target to roll back to "
+        "(dp@2 is the first version it pointed at)"
+    )
     assert edlc(root, "deploy", "dp@2", "--rollback").exit_code == 2  # usage error
     history = edlc(root, "registry", "history", "dp", "--alias", "deployed").stdout.splitlines()
     assert [h.split()[1:5] for h in history] == [
-        ["deploy", "deployed", "none", "->"], ["deploy", "deployed", "2", "->"],
-        ["deploy", "deployed", "3", "->"], ["rollback", "deployed", "1", "->"],
-        ["rollback", "deployed", "3", "->"]]
+        ["deploy", "deployed", "none", "->"],
+        ["deploy", "deployed", "2", "->"],
+        ["deploy", "deployed", "3", "->"],
+        ["rollback", "deployed", "1", "->"],
+        ["rollback", "deployed", "3", "->"],
+    ]
 
 
 def test_errors_are_one_line_listing_what_exists(root):
@@ -101,12 +130,15 @@ def test_errors_are_one_line_listing_what_exists(root):
         ("deploy", "dpx@2"): f"error: unknown teacher 'dpx' (registry {root} has: dp)",
         ("deploy", "dp@7"): "error: dp has no version 7 (versions: 1-3; aliases: deployed->2)",
         ("registry", "show", "dp@prod"): (
-            "error: dp has no version or alias 'prod' (versions: 1-3; aliases: deployed->2)"),
+            "error: dp has no version or alias 'prod' (versions: 1-3; aliases: deployed->2)"
+        ),
         ("registry", "lineage", "nope@1"): (
-            f"error: unknown teacher 'nope' (registry {root} has: dp)"),
+            f"error: unknown teacher 'nope' (registry {root} has: dp)"
+        ),
         ("deploy", "dp@"): (
             "error: bad teacher spec 'dp@': expected NAME or NAME@REF (REF: a version number, "
-            "'latest' or an alias), e.g. dp@3, dp@deployed"),
+            "'latest' or an alias), e.g. dp@3, dp@deployed"
+        ),
     }
     for args, message in cases.items():
         r = edlc(root, *args)
@@ -129,7 +161,10 @@ def test_show_and_lineage(root):
     chain = json.loads(edlc(root, "registry", "lineage", "dp@3", "--json").stdout)["chain"]
     assert [(c["version"], c["parent"]) for c in chain] == [(1, None), (2, 1), (3, 2)]
     assert [[r["sha256"] for r in c["runs"]] for c in chain] == [
-        [], [sha(bytes([2]))], [sha(bytes([3]))]]
+        [],
+        [sha(bytes([2]))],
+        [sha(bytes([3]))],
+    ]
     lines = edlc(root, "registry", "lineage", "dp@2").stdout.splitlines()
     assert lines[0].startswith("dp@1  root  digest ")
     assert lines[1].startswith("dp@2  parent dp@1  digest ")
@@ -153,8 +188,9 @@ def test_init_teacher_version_runs_exactly_like_the_builtin_teacher(root):
     assert edlc(root, "registry", "init-teacher", "dp", "-k", "dp", "-s", "small").exit_code == 0
     sc = preset("small").with_overrides({"episodes": 2})
     results = [
-        experiment.run(experiment.RunConfig(scenario=sc, teachers=(spec,)), None,
-                       registry=Registry(root))
+        experiment.run(
+            experiment.RunConfig(scenario=sc, teachers=(spec,)), None, registry=Registry(root)
+        )
         for spec in ("dp", "dp@deployed")
     ]
     assert results[0].rewards("dp") == results[1].rewards(results[1].teacher_names[0])

@@ -28,8 +28,8 @@ def cycle(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("cycle")
     reg, out = tmp / "registry", tmp / "runs"
     res = CliRunner().invoke(
-        app, ["cycle", "-s", "small", "--iterations", "2", "--registry", str(reg),
-              "--out", str(out)]
+        app,
+        ["cycle", "-s", "small", "--iterations", "2", "--registry", str(reg), "--out", str(out)],
     )
     assert res.exit_code == 0, res.output
     return res, Registry(reg), out, strict_json((out / "ledger.json").read_text())
@@ -85,8 +85,24 @@ def test_second_iteration_starts_no_worse(cycle):
 def test_gate_promotes_only_a_candidate_that_is_no_worse(tmp_path):
     reg, out = tmp_path / "registry", tmp_path / "runs"
     res = CliRunner().invoke(
-        app, ["cycle", "-s", "small", "--iterations", "1", "--episodes", "3", "--gate",
-              "--eval-episodes", "1", "--registry", str(reg), "--out", str(out), "--json"]
+        app,
+        [
+            "cycle",
+            "-s",
+            "small",
+            "--iterations",
+            "1",
+            "--episodes",
+            "3",
+            "--gate",
+            "--eval-episodes",
+            "1",
+            "--registry",
+            str(reg),
+            "--out",
+            str(out),
+            "--json",
+        ],
     )
     assert res.exit_code == 0, res.output
     (entry,) = strict_json((out / "ledger.json").read_text())

@@ -76,14 +76,19 @@ def test_manifest_records_everything_and_digest_is_the_artifact_sha(reg, tmp_pat
     data, _ = teacher_to_artifact(teacher)
     reg.register("dp", teacher)
     info = reg.register(
-        "dp", dp_teacher(1, episodes=1), parent="latest", trainer={"method": "retrain", "lr": 0.5},
-        runs=[RunRef.from_file(run_file, (0, 499))], metrics={"error": float("inf"), "n": 3},
+        "dp",
+        dp_teacher(1, episodes=1),
+        parent="latest",
+        trainer={"method": "retrain", "lr": 0.5},
+        runs=[RunRef.from_file(run_file, (0, 499))],
+        metrics={"error": float("inf"), "n": 3},
     )
     manifest = json.loads((info.path / "manifest.json").read_text())
     assert manifest["parent"] == 1 and manifest["version"] == 2 and manifest["kind"] == "dp"
     assert manifest["trainer"] == {"method": "retrain", "lr": 0.5}
-    assert manifest["runs"] == [{"path": str(run_file), "sha256": sha(b"recorded run"),
-                                 "tick_range": [0, 499]}]
+    assert manifest["runs"] == [
+        {"path": str(run_file), "sha256": sha(b"recorded run"), "tick_range": [0, 499]}
+    ]
     assert manifest["metrics"] == {"error": "inf", "n": 3}  # strict JSON
     assert manifest["edlc_version"] and manifest["created_by"] == "tests" and manifest["created"]
     assert manifest["digest"] == sha((info.path / "artifact.npz").read_bytes())
@@ -144,8 +149,13 @@ def test_alias_moves_and_rollback_walk_back(reg):
     assert reg.rollback("dp").version == 1  # the stack: 3 was deployed over 1
     log = reg.history("dp")
     assert [(m["action"], m["from"], m["to"]) for m in log] == [
-        ("deploy", None, 1), ("deploy", 1, 2), ("deploy", 2, 3), ("rollback", 3, 2),
-        ("rollback", 2, 1), ("deploy", 1, 3), ("rollback", 3, 1),
+        ("deploy", None, 1),
+        ("deploy", 1, 2),
+        ("deploy", 2, 3),
+        ("rollback", 3, 2),
+        ("rollback", 2, 1),
+        ("deploy", 1, 3),
+        ("rollback", 3, 1),
     ]
 
 
@@ -176,12 +186,17 @@ def test_rollback_without_any_deploy_is_a_clear_error(reg):
 
 
 def test_lineage_lists_the_exact_runs_from_the_root(reg):
-    runs = {v: [RunRef(f"runs/r{v}-{k}.mcap", sha(f"{v}{k}".encode()), (10 * k, 10 * k + 9))
-                for k in range(v)] for v in range(1, 5)}
-    reg.register("dp", dp_teacher(0))                                   # 1: root
-    reg.register("dp", dp_teacher(1), parent=1, runs=runs[2])           # 2 <- 1
-    reg.register("dp", dp_teacher(2), parent=2, runs=runs[3])           # 3 <- 2
-    reg.register("dp", dp_teacher(3), parent=1, runs=runs[4])           # 4 <- 1 (a branch)
+    runs = {
+        v: [
+            RunRef(f"runs/r{v}-{k}.mcap", sha(f"{v}{k}".encode()), (10 * k, 10 * k + 9))
+            for k in range(v)
+        ]
+        for v in range(1, 5)
+    }
+    reg.register("dp", dp_teacher(0))  # 1: root
+    reg.register("dp", dp_teacher(1), parent=1, runs=runs[2])  # 2 <- 1
+    reg.register("dp", dp_teacher(2), parent=2, runs=runs[3])  # 3 <- 2
+    reg.register("dp", dp_teacher(3), parent=1, runs=runs[4])  # 4 <- 1 (a branch)
     chain = reg.lineage("dp", 3)
     assert [i.version for i in chain] == [1, 2, 3]
     assert [list(i.runs) for i in chain] == [[], runs[2], runs[3]]
@@ -267,7 +282,10 @@ def test_json_safe_and_run_refs():
     import numpy as np
 
     assert json_safe({"a": np.float64("nan"), "b": (1, np.int32(2)), 3: -np.inf}) == {
-        "a": "nan", "b": [1, 2], "3": "-inf"}
+        "a": "nan",
+        "b": [1, 2],
+        "3": "-inf",
+    }
     with pytest.raises(SpecError):
         json_safe({"x": object()})
     with pytest.raises(SpecError, match="64 hex"):

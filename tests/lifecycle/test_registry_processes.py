@@ -67,8 +67,12 @@ def test_concurrent_writers_get_distinct_versions_and_leave_a_consistent_registr
     root, go = tmp_path / "reg", tmp_path / "go"
     n_workers, k = 3, 4
     children = [
-        python(WORKER.format(root=str(root), go=str(go), w=w, k=k), env=_env(),
-               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        python(
+            WORKER.format(root=str(root), go=str(go), w=w, k=k),
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
         for w in range(n_workers)
     ]
     time.sleep(0.5)  # let them all import and wait at the start line
@@ -96,8 +100,9 @@ def test_concurrent_writers_get_distinct_versions_and_leave_a_consistent_registr
 
 
 def _paused_child(root, code: str, point: str):
-    child = python(code, env=_env(**{PAUSE_ENV: f"{point}:60"}),
-                   stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child = python(
+        code, env=_env(**{PAUSE_ENV: f"{point}:60"}), stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     guard = threading.Timer(60, child.kill)
     guard.start()
     try:
@@ -173,8 +178,9 @@ def test_killed_at_any_moment_of_a_big_register_never_shows_half_a_version(tmp_p
     reg = Registry(root)
     reg.register("dp", dp_teacher(0))
     vdir = root / "teachers" / "dp" / "versions"
-    child = python(BIG.format(root=str(root)), env=_env(),
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    child = python(
+        BIG.format(root=str(root)), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.monotonic() + 60
     # wait until it writes (its temp directory appears), reading all the while
     while child.poll() is None and time.monotonic() < deadline:

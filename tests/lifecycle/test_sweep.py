@@ -22,8 +22,9 @@ SERIAL = Backend.pool(0)  # in this process: the fastest way to run tiny points
 @pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                       dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+    )
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -104,8 +105,9 @@ def test_a_changed_spec_reruns_its_points(tmp_path):
     sweep = spec(tmp_path, 'scenario = ["small"]\nseed = [0]')
     assert run_sweep(sweep, SERIAL, write=False).counts() == {"ok": 1}
     assert [s.state for s in survey(sweep)] == ["done"]
-    changed = spec(tmp_path, 'scenario = ["small"]\nseed = [0]',
-                   "episodes = 3\nticks = 20\nrobots = 3\n")
+    changed = spec(
+        tmp_path, 'scenario = ["small"]\nseed = [0]', "episodes = 3\nticks = 20\nrobots = 3\n"
+    )
     assert [s.state for s in survey(changed)] == ["changed"]
     result = run_sweep(changed, SERIAL, write=False)
     assert result.counts() == {"ok": 1}
@@ -113,8 +115,9 @@ def test_a_changed_spec_reruns_its_points(tmp_path):
 
 
 def test_an_invalid_point_fails_alone(tmp_path):
-    sweep = spec(tmp_path, 'scenario = ["small"]\nseed = [0]\nrobots = [3, 0]', "episodes = 2\n"
-                 "ticks = 20\n")
+    sweep = spec(
+        tmp_path, 'scenario = ["small"]\nseed = [0]\nrobots = [3, 0]', "episodes = 2\nticks = 20\n"
+    )
     good, bad = sweep.points
     stale = error_path(sweep.path(good))
     stale.parent.mkdir(parents=True)
@@ -136,8 +139,10 @@ def test_an_invalid_point_fails_alone(tmp_path):
     assert pd.read_csv(sweep.output / "results.csv").shape[0] == 2
     # the failed point is run again (and fails again) next time; the good one is skipped
     again = run_sweep(sweep, SERIAL, write=False)
-    assert {n: o.status for n, o in again.outcomes.items()} == {good.name: "skipped",
-                                                                bad.name: "failed"}
+    assert {n: o.status for n, o in again.outcomes.items()} == {
+        good.name: "skipped",
+        bad.name: "failed",
+    }
 
 
 def test_summary_is_mean_std_and_t_interval_across_seeds(tmp_path):
@@ -152,8 +157,7 @@ def test_summary_is_mean_std_and_t_interval_across_seeds(tmp_path):
         assert row["reward_last.mean"] == pytest.approx(values.mean())
         assert row["reward_last.std"] == pytest.approx(values.std(ddof=1))
         low, high = stats.t.interval(0.95, 2, loc=values.mean(), scale=stats.sem(values))
-        assert (row["reward_last.ci_low"], row["reward_last.ci_high"]) == pytest.approx(
-            (low, high))
+        assert (row["reward_last.ci_low"], row["reward_last.ci_high"]) == pytest.approx((low, high))
     saved = pd.read_csv(sweep.output / "summary.csv")
     assert list(saved["teacher"]) == list(summary["teacher"])
     png = (sweep.output / "reward.png").read_bytes()
@@ -163,15 +167,19 @@ def test_summary_is_mean_std_and_t_interval_across_seeds(tmp_path):
     os.utime(sweep.path(sweep.points[0]))  # a touched file: its cache entry is recomputed
     again = run_sweep(sweep, SERIAL, write=False)
     assert again.counts() == {"skipped": 3}
-    pd.testing.assert_frame_equal(again.table.drop(columns=["status", "wall_seconds"]),
-                                  table.drop(columns=["status", "wall_seconds"]))
+    pd.testing.assert_frame_equal(
+        again.table.drop(columns=["status", "wall_seconds"]),
+        table.drop(columns=["status", "wall_seconds"]),
+    )
 
 
 def test_mixed_swarm_has_a_row_for_its_total(tmp_path):
-    sweep = spec(tmp_path, 'scenario = ["small"]\nseed = [0]\nteacher = ["oracle,dp"]\n'
-                 "mix = [true]")
+    sweep = spec(
+        tmp_path, 'scenario = ["small"]\nseed = [0]\nteacher = ["oracle,dp"]\nmix = [true]'
+    )
     result = run_sweep(sweep, SERIAL, write=False)
     rows = result.table.set_index("teacher")
     assert set(rows.index) == {"oracle", "dp", "oracle+dp"}
     assert rows.loc["oracle+dp", "reward_mean"] == pytest.approx(
-        rows.loc["oracle", "reward_mean"] + rows.loc["dp", "reward_mean"])
+        rows.loc["oracle", "reward_mean"] + rows.loc["dp", "reward_mean"]
+    )

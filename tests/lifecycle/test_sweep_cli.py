@@ -12,8 +12,12 @@ from edlc.cli.app import app
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "datasets" / "sweeps" / "tiny.toml"
-NAMES = ["small__teacher-oracle__seed-0", "small__teacher-dp__seed-0",
-         "small__teacher-oracle__seed-1", "small__teacher-dp__seed-1"]
+NAMES = [
+    "small__teacher-oracle__seed-0",
+    "small__teacher-dp__seed-0",
+    "small__teacher-oracle__seed-1",
+    "small__teacher-dp__seed-1",
+]
 
 
 def edlc(*args: str):
@@ -80,8 +84,15 @@ def test_conflicting_options_are_usage_errors(args):
 
 
 def test_unreachable_scheduler_is_one_line_exit_1(tmp_path):
-    result = edlc(str(TINY), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9",
-                  "--connect-timeout", "1")
+    result = edlc(
+        str(TINY),
+        "-o",
+        str(tmp_path / "o"),
+        "--scheduler",
+        "tcp://127.0.0.1:9",
+        "--connect-timeout",
+        "1",
+    )
     assert result.exit_code == 1
     assert "cannot connect to the Dask scheduler at tcp://127.0.0.1:9" in error_line(result)
 
@@ -102,12 +113,15 @@ def test_run_prints_json_and_resumes(tmp_path):
 
 def test_failed_point_exits_1_after_the_others_ran(tmp_path):
     path = tmp_path / "spec.toml"
-    path.write_text('output = "out"\n[grid]\nscenario = ["small"]\nrobots = [3, 0]\n'
-                    "[overrides]\nepisodes = 1\nticks = 10\n")
+    path.write_text(
+        'output = "out"\n[grid]\nscenario = ["small"]\nrobots = [3, 0]\n'
+        "[overrides]\nepisodes = 1\nticks = 10\n"
+    )
     result = edlc(str(path), "--workers", "0", "--json")
     assert result.exit_code == 1
-    assert error_line(result) == (f"error: 1 of 2 points failed (see {tmp_path / 'out'}"
-                                  "/*.error.txt)")
+    assert error_line(result) == (
+        f"error: 1 of 2 points failed (see {tmp_path / 'out'}/*.error.txt)"
+    )
     data = json.loads(result.stdout)
     assert data["points"] == {"ok": 1, "failed": 1}
     assert data["failed"] == {"small__teacher-dp__robots-0": "override: robots: must be > 0"}

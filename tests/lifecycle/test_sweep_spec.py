@@ -38,14 +38,18 @@ def test_tiny_spec_expands_to_four_named_points():
     ]
     assert sweep.output == REPO / "sweeps" / "tiny"  # relative to the spec's folder
     assert sweep.path(sweep.points[0]) == REPO / "sweeps" / "tiny" / (
-        "small__teacher-oracle__seed-0.mcap")
+        "small__teacher-oracle__seed-0.mcap"
+    )
 
 
 def test_paper_spec_is_sixty_valid_points():
     sweep = load_sweep(PAPER)
     assert len(sweep.points) == 60
-    assert {p.scenario for p in sweep.points} == {"paper-static", "paper-catastrophic",
-                                                  "paper-gradual"}
+    assert {p.scenario for p in sweep.points} == {
+        "paper-static",
+        "paper-catastrophic",
+        "paper-gradual",
+    }
     for point in sweep.points[:6]:  # every scenario with both teachers: damage stays valid
         point.config()
 
@@ -66,7 +70,9 @@ def test_output_override_and_absolute_output(tmp_path):
 
 
 def test_dotted_params_tables_points_and_defaults(tmp_path):
-    spec = write(tmp_path, """
+    spec = write(
+        tmp_path,
+        """
 output = "out"
 teacher = "oracle,dp"
 [grid]
@@ -84,7 +90,8 @@ robots = 2
 scenario = "small"
 "channel.noise" = 0
 "victims.locate_p" = 0.5
-""")
+""",
+    )
     sweep = load_sweep(spec)
     names = [p.name for p in sweep.points]
     assert names == [
@@ -94,8 +101,11 @@ scenario = "small"
     ]  # the second explicit point repeats a grid point: kept once
     first = sweep.points[0]
     assert first.teachers == ("oracle", "dp")
-    assert first.scenario_overrides() == {"episodes": 3, "channel.noise": 0,
-                                          "victims.locate_p": 0.5}
+    assert first.scenario_overrides() == {
+        "episodes": 3,
+        "channel.noise": 0,
+        "victims.locate_p": 0.5,
+    }
     config = first.config()
     assert config.scenario.channel.noise == 0
     assert config.scenario.victims.locate_p == 0.5
@@ -128,17 +138,25 @@ def test_invalid_values_fail_in_the_point_not_the_spec(tmp_path):
         ('output = "o"\n[grid]\nseed = 3\n', "spec.toml: grid.seed: must be a list of values"),
         ('output = "o"\n[grid]\nseed = [1, -2]\n', "spec.toml: grid.seed: must be an integer"),
         ('output = "o"\n[grid]\nseed = []\n', "spec.toml: grid.seed: must not be empty"),
-        ('output = "o"\n[grid]\nrobot = [3]\n',
-         "spec.toml: grid.robot: 'robot' is not a scenario parameter (did you mean 'robots'?)"),
-        ('output = "o"\n[grid]\n"channel.nois" = [0]\n',
-         "spec.toml: grid.channel.nois: 'channel.nois' is not a scenario parameter"),
+        (
+            'output = "o"\n[grid]\nrobot = [3]\n',
+            "spec.toml: grid.robot: 'robot' is not a scenario parameter (did you mean 'robots'?)",
+        ),
+        (
+            'output = "o"\n[grid]\n"channel.nois" = [0]\n',
+            "spec.toml: grid.channel.nois: 'channel.nois' is not a scenario parameter",
+        ),
         ('output = "o"\n[grid]\nteacher = [1]\n', "spec.toml: grid.teacher: must be a teacher"),
         ('output = "o"\n[grid]\nmix = ["yes"]\n', "spec.toml: grid.mix: must be true or false"),
-        ('output = "o"\n[overrides]\nteacher = "dp"\n',
-         "spec.toml: overrides.teacher: not a scenario parameter"),
+        (
+            'output = "o"\n[overrides]\nteacher = "dp"\n',
+            "spec.toml: overrides.teacher: not a scenario parameter",
+        ),
         ('output = "o"\nengine = "fast"\n', "spec.toml: engine: must be one of"),
-        ('output = "o"\n[grid]\nscenario = ["nope"]\n',
-         "spec.toml: grid.scenario: unknown scenario 'nope'"),
+        (
+            'output = "o"\n[grid]\nscenario = ["nope"]\n',
+            "spec.toml: grid.scenario: unknown scenario 'nope'",
+        ),
         ('output = "o"\n[grid]\nscenario = ["missing.toml"]\n', "spec.toml: grid.scenario: /"),
         ('output = "o"\n[grid\n', "spec.toml: invalid TOML"),
         ('output = "o"\n[[points]]\nsed = 1\n', "spec.toml: points.0.sed: 'sed' is not a"),
@@ -164,15 +182,24 @@ def test_colliding_names_are_an_error(tmp_path):
         load_sweep(spec)
 
 
-values = st.one_of(st.integers(-5, 10**6), st.floats(allow_nan=False, allow_infinity=False),
-                   st.booleans(), st.text(max_size=40))
+values = st.one_of(
+    st.integers(-5, 10**6),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.booleans(),
+    st.text(max_size=40),
+)
 
 
 @settings(max_examples=60, deadline=None)
-@given(scenario=st.text(min_size=1, max_size=30),
-       teachers=st.lists(st.text(min_size=1, max_size=20), min_size=1, max_size=3),
-       keys=st.dictionaries(st.sampled_from(["robots", "channel.noise", "victims.locate_p",
-                                             "mix", "seed"]), values, max_size=4))
+@given(
+    scenario=st.text(min_size=1, max_size=30),
+    teachers=st.lists(st.text(min_size=1, max_size=20), min_size=1, max_size=3),
+    keys=st.dictionaries(
+        st.sampled_from(["robots", "channel.noise", "victims.locate_p", "mix", "seed"]),
+        values,
+        max_size=4,
+    ),
+)
 def test_names_are_filesystem_safe_and_stable(scenario, teachers, keys):
     name = point_name(scenario, tuple(teachers), keys)
     assert SAFE.match(name), name
@@ -181,14 +208,20 @@ def test_names_are_filesystem_safe_and_stable(scenario, teachers, keys):
 
 
 @settings(max_examples=15, deadline=None)
-@given(seeds=st.lists(st.integers(0, 50), min_size=1, max_size=4, unique=True),
-       teachers=st.lists(st.sampled_from(["oracle", "dp", "oracle,dp"]), min_size=1,
-                         max_size=3, unique=True),
-       robots=st.lists(st.integers(1, 9), min_size=1, max_size=3, unique=True))
+@given(
+    seeds=st.lists(st.integers(0, 50), min_size=1, max_size=4, unique=True),
+    teachers=st.lists(
+        st.sampled_from(["oracle", "dp", "oracle,dp"]), min_size=1, max_size=3, unique=True
+    ),
+    robots=st.lists(st.integers(1, 9), min_size=1, max_size=3, unique=True),
+)
 def test_grid_is_the_cross_product_in_order(seeds, teachers, robots):
     with tempfile.TemporaryDirectory() as tmp:
-        spec = write(Path(tmp), f'output = "o"\n[grid]\nscenario = ["small"]\nseed = {seeds}\n'
-                                f'teacher = {teachers!r}\nrobots = {robots}\n'.replace("'", '"'))
+        spec = write(
+            Path(tmp),
+            f'output = "o"\n[grid]\nscenario = ["small"]\nseed = {seeds}\n'
+            f"teacher = {teachers!r}\nrobots = {robots}\n".replace("'", '"'),
+        )
         points = load_sweep(spec).points
     combos = list(itertools.product(seeds, teachers, robots))
     assert len(points) == len(combos) == len({p.name for p in points})

@@ -60,9 +60,16 @@ def write_run(
         exp.setdefault(topic, []).append(row)
 
     config = {"scenario": "synthetic", "robots": robots, "episodes": episodes, "seed": seed}
-    with Recorder(path, dt_ns=DT_NS, config=config, seed=seed,
-                  teacher_versions={"dp": "3", "oracle": "1"}, design_digest="sha256:abc",
-                  versions={"edlc": "test"}, **recorder_kw) as rec:
+    with Recorder(
+        path,
+        dt_ns=DT_NS,
+        config=config,
+        seed=seed,
+        teacher_versions={"dp": "3", "oracle": "1"},
+        design_digest="sha256:abc",
+        versions={"edlc": "test"},
+        **recorder_kw,
+    ) as rec:
         rec.add_attachment("scenario.toml", f"seed = {seed}\n", "application/toml")
         rec.add_attachment("design.json", json.dumps({"root": "choice"}), "application/json")
         graph = _graph(rng, 8)
@@ -71,23 +78,51 @@ def write_run(
             if ep in (0, 2):
                 if ep:
                     graph = _graph(rng, 8)
-                    rec.world_event(tick, episode=ep, kind="catastrophic", edges_removed=5,
-                                    edges_added=2, cost_noise=0.5)
-                    add("/world/events", {"tick": tick, "episode": ep, "kind": "catastrophic",
-                                          "edges_removed": 5, "edges_added": 2})
+                    rec.world_event(
+                        tick,
+                        episode=ep,
+                        kind="catastrophic",
+                        edges_removed=5,
+                        edges_added=2,
+                        cost_noise=0.5,
+                    )
+                    add(
+                        "/world/events",
+                        {
+                            "tick": tick,
+                            "episode": ep,
+                            "kind": "catastrophic",
+                            "edges_removed": 5,
+                            "edges_added": 2,
+                        },
+                    )
                     add("/log", {"tick": tick, "level": "warning", "name": "world"})
                 reason = "initial" if ep == 0 else "damage"
                 rec.graph(tick, episode=ep, reason=reason, **graph)
                 for k in range(len(graph["edge_src"])):
-                    add("/world/graph", {"tick": tick, "episode": ep, "reason": reason,
-                                         "edge_src": int(graph["edge_src"][k]),
-                                         "edge_dst": int(graph["edge_dst"][k]),
-                                         "edge_cost": float(graph["edge_cost"][k])})
+                    add(
+                        "/world/graph",
+                        {
+                            "tick": tick,
+                            "episode": ep,
+                            "reason": reason,
+                            "edge_src": int(graph["edge_src"][k]),
+                            "edge_dst": int(graph["edge_dst"][k]),
+                            "edge_cost": float(graph["edge_cost"][k]),
+                        },
+                    )
                 for k in range(len(graph["node_x"])):
-                    add("/world/graph#nodes", {"tick": tick, "node": k,
-                                               "x": float(graph["node_x"][k]),
-                                               "y": float(graph["node_y"][k]),
-                                               "home": k == 0, "victim_site": k in (1, 2)})
+                    add(
+                        "/world/graph#nodes",
+                        {
+                            "tick": tick,
+                            "node": k,
+                            "x": float(graph["node_x"][k]),
+                            "y": float(graph["node_y"][k]),
+                            "home": k == 0,
+                            "victim_site": k in (1, 2),
+                        },
+                    )
             for _ in range(ticks_per_episode):
                 for swarm in (0, 1):
                     st = {
@@ -100,72 +135,162 @@ def write_run(
                     }
                     extra = {}
                     if swarm == 1:  # a continuous-world swarm with positions and heading
-                        extra = {"x": rng.random(robots) * 10, "y": rng.random(robots) * 10,
-                                 "heading": rng.random(robots) * 6}
+                        extra = {
+                            "x": rng.random(robots) * 10,
+                            "y": rng.random(robots) * 10,
+                            "heading": rng.random(robots) * 6,
+                        }
                     rec.swarm_state(tick, episode=ep, swarm=swarm, **st, **extra)
                     x = extra.get("x", graph["node_x"][st["node"]])
                     y = extra.get("y", graph["node_y"][st["node"]])
                     rec.poses(tick, x, y, swarm=swarm)
                     topic = "/swarm/poses" if swarm == 0 else f"/swarm/{swarm}/poses"
                     for r in range(robots):
-                        add("/swarm/state", {"tick": tick, "episode": ep, "swarm": swarm,
-                                             "robot": r, **{k: v[r].item() for k, v in st.items()},
-                                             **{k: v[r].item() for k, v in extra.items()}})
-                        add(topic, {"tick": tick, "robot": r, "x": float(np.float32(x[r])),
-                                    "y": float(np.float32(y[r])), "z": 0.0})
+                        add(
+                            "/swarm/state",
+                            {
+                                "tick": tick,
+                                "episode": ep,
+                                "swarm": swarm,
+                                "robot": r,
+                                **{k: v[r].item() for k, v in st.items()},
+                                **{k: v[r].item() for k, v in extra.items()},
+                            },
+                        )
+                        add(
+                            topic,
+                            {
+                                "tick": tick,
+                                "robot": r,
+                                "x": float(np.float32(x[r])),
+                                "y": float(np.float32(y[r])),
+                                "z": 0.0,
+                            },
+                        )
                 k = int(rng.integers(0, 3))
                 if k:
-                    ev = {"robot": rng.integers(0, robots, k).astype(np.int32),
-                          "kind": rng.integers(0, 4, k), "value": rng.normal(size=k) * 10}
+                    ev = {
+                        "robot": rng.integers(0, robots, k).astype(np.int32),
+                        "kind": rng.integers(0, 4, k),
+                        "value": rng.normal(size=k) * 10,
+                    }
                     rec.rewards(tick, episode=ep, **ev)
                     for i in range(k):
-                        add("/rewards", {"tick": tick, "episode": ep, "swarm": 0,
-                                         "robot": int(ev["robot"][i]),
-                                         "kind": REWARD_KINDS[ev["kind"][i]],
-                                         "value": float(ev["value"][i])})
+                        add(
+                            "/rewards",
+                            {
+                                "tick": tick,
+                                "episode": ep,
+                                "swarm": 0,
+                                "robot": int(ev["robot"][i]),
+                                "kind": REWARD_KINDS[ev["kind"][i]],
+                                "value": float(ev["value"][i]),
+                            },
+                        )
                 if tick % 3 == 0:
                     kinds = [MESSAGE_KINDS[i] for i in rng.integers(0, 3, 2)]
-                    msg = {"kind": kinds, "sender": ["robot/1", "teacher/dp"],
-                           "receiver": ["teacher/dp", "robot/1"],
-                           "entries": rng.integers(0, 100, 2), "corrupted": [0, 3],
-                           "dropped": [1, 0], "expected_reward": rng.normal(size=2),
-                           "epsilon": [0.1, 0.2], "samples": [5, 0], "accepted": [True, False]}
+                    msg = {
+                        "kind": kinds,
+                        "sender": ["robot/1", "teacher/dp"],
+                        "receiver": ["teacher/dp", "robot/1"],
+                        "entries": rng.integers(0, 100, 2),
+                        "corrupted": [0, 3],
+                        "dropped": [1, 0],
+                        "expected_reward": rng.normal(size=2),
+                        "epsilon": [0.1, 0.2],
+                        "samples": [5, 0],
+                        "accepted": [True, False],
+                    }
                     rec.messages(tick, episode=ep, **msg)
                     for i in range(2):
-                        add("/messages", {"tick": tick, "episode": ep, "swarm": 0,
-                                          **{k: (v[i].item() if isinstance(v, np.ndarray)
-                                                 else v[i]) for k, v in msg.items()}})
+                        add(
+                            "/messages",
+                            {
+                                "tick": tick,
+                                "episode": ep,
+                                "swarm": 0,
+                                **{
+                                    k: (v[i].item() if isinstance(v, np.ndarray) else v[i])
+                                    for k, v in msg.items()
+                                },
+                            },
+                        )
                 nv = int(rng.integers(1, 4))
-                tr = {"node": rng.integers(0, len(NODE_IDS), nv),
-                      "agent": rng.integers(0, robots, nv), "status": rng.integers(0, 4, nv),
-                      "reward": rng.normal(size=nv)}
+                tr = {
+                    "node": rng.integers(0, len(NODE_IDS), nv),
+                    "agent": rng.integers(0, robots, nv),
+                    "status": rng.integers(0, 4, nv),
+                    "reward": rng.normal(size=nv),
+                }
                 rec.xbt_trace(tick, episode=ep, node_ids=NODE_IDS, **tr)
                 for i in range(nv):
-                    add("/xbt/trace", {"tick": tick, "episode": ep, "swarm": 0,
-                                       "node": NODE_IDS[tr["node"][i]],
-                                       "agent": int(tr["agent"][i]),
-                                       "status": STATUSES[tr["status"][i]],
-                                       "reward": float(tr["reward"][i])})
+                    add(
+                        "/xbt/trace",
+                        {
+                            "tick": tick,
+                            "episode": ep,
+                            "swarm": 0,
+                            "node": NODE_IDS[tr["node"][i]],
+                            "agent": int(tr["agent"][i]),
+                            "status": STATUSES[tr["status"][i]],
+                            "reward": float(tr["reward"][i]),
+                        },
+                    )
                 tick += 1
                 if tick_delay:
                     time.sleep(tick_delay)
             end = tick - 1
             for t_i, teacher in enumerate(TEACHERS):
                 reward = float(rng.normal() * 100)
-                rec.episode_summary(end, episode=ep, teacher=teacher, reward=reward,
-                                    epsilon=0.1 * t_i, model_error=0.5, samples=10 + ep,
-                                    failures=ep, robots=robots, deliveries=2 * ep)
-                add("/episodes", {"episode": ep, "tick": end, "swarm": 0, "teacher": teacher,
-                                  "reward": reward, "samples": 10 + ep, "deliveries": 2 * ep})
+                rec.episode_summary(
+                    end,
+                    episode=ep,
+                    teacher=teacher,
+                    reward=reward,
+                    epsilon=0.1 * t_i,
+                    model_error=0.5,
+                    samples=10 + ep,
+                    failures=ep,
+                    robots=robots,
+                    deliveries=2 * ep,
+                )
+                add(
+                    "/episodes",
+                    {
+                        "episode": ep,
+                        "tick": end,
+                        "swarm": 0,
+                        "teacher": teacher,
+                        "reward": reward,
+                        "samples": 10 + ep,
+                        "deliveries": 2 * ep,
+                    },
+                )
             model = _graph(rng, 8)
-            rec.teacher_model(end, episode=ep, teacher="dp", version="3", epsilon=0.1,
-                              edge_src=model["edge_src"], edge_dst=model["edge_dst"],
-                              edge_cost=model["edge_cost"], model_error=0.25)
+            rec.teacher_model(
+                end,
+                episode=ep,
+                teacher="dp",
+                version="3",
+                epsilon=0.1,
+                edge_src=model["edge_src"],
+                edge_dst=model["edge_dst"],
+                edge_cost=model["edge_cost"],
+                model_error=0.25,
+            )
             for k in range(len(model["edge_src"])):
-                add("/teachers/dp/model", {"tick": end, "episode": ep, "teacher": "dp",
-                                           "version": "3", "edge_src": int(model["edge_src"][k]),
-                                           "edge_dst": int(model["edge_dst"][k]),
-                                           "edge_cost": float(model["edge_cost"][k])})
+                add(
+                    "/teachers/dp/model",
+                    {
+                        "tick": end,
+                        "episode": ep,
+                        "teacher": "dp",
+                        "version": "3",
+                        "edge_src": int(model["edge_src"][k]),
+                        "edge_dst": int(model["edge_dst"][k]),
+                        "edge_cost": float(model["edge_cost"][k]),
+                    },
+                )
             rec.log(end, f"episode {ep} done", level="info")
             add("/log", {"tick": end, "level": "info", "name": "edlc"})
             rec.flush()

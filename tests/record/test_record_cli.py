@@ -47,7 +47,8 @@ def test_info_json(files: dict[str, Path]) -> None:
     assert s["complete"] and s["ticks"] == 18 and s["episodes"] == 3
     assert s["duration_s"] == pytest.approx(1.7)
     assert {t["topic"]: t["count"] for t in s["topics"]} == {
-        t: i.count for t, i in run.topics.items()}
+        t: i.count for t, i in run.topics.items()
+    }
     assert s["run"]["seed"] == 4 and s["run"]["config"]["robots"] == 4
     assert s["teachers"] == {"dp": "3", "oracle": "1"}
     rewards = {r["teacher"]: r for r in s["episode_rewards"]}
@@ -99,8 +100,7 @@ def test_recover_complete_file_and_errors(files: dict[str, Path]) -> None:
     assert read_run(out).frame("/swarm/state").equals(read_run(files["full"]).frame("/swarm/state"))
     bad = runner.invoke(app, ["recover", str(files["text"]), "-o", str(files["dir"] / "x.mcap")])
     assert bad.exit_code == 1 and "is not an MCAP file" in bad.stderr
-    same = runner.invoke(app, ["recover", str(files["full"]), "-o", str(files["full"]),
-                               "--force"])
+    same = runner.invoke(app, ["recover", str(files["full"]), "-o", str(files["full"]), "--force"])
     assert same.exit_code == 1 and "is the input" in same.stderr
     usage = runner.invoke(app, ["recover", str(files["full"])])
     assert usage.exit_code == 2

@@ -92,8 +92,13 @@ class FullFile(tuple):
 def full_file(tmp_path_factory: pytest.TempPathFactory) -> FullFile:
     path = tmp_path_factory.mktemp("cut") / "full.mcap"
     flush_sizes: dict[int, int] = {}
-    write_run(path, seed=2, episodes=4, robots=3,
-              on_flush=lambda tick: flush_sizes.__setitem__(tick, path.stat().st_size))
+    write_run(
+        path,
+        seed=2,
+        episodes=4,
+        robots=3,
+        on_flush=lambda tick: flush_sizes.__setitem__(tick, path.stat().st_size),
+    )
     full = read_run(path)
     msgs = {t: full.messages(t) for t in full.topics}
     return FullFile((path.read_bytes(), flush_sizes, msgs))
@@ -132,7 +137,8 @@ def test_cut_inside_the_summary_loses_nothing(full_file: FullFile, tmp_path: Pat
     run = read_run(p, warn=False)
     assert not run.complete and run.data_complete
     assert {t: len(run.messages(t)) for t in run.topics} == {
-        t: len(m) for t, m in full_msgs.items()}
+        t: len(m) for t, m in full_msgs.items()
+    }
     assert "no message is missing" in run.warnings[-1]
     assert recover(p, tmp_path / "f.mcap").lost is False
 
@@ -163,8 +169,9 @@ def test_flushes_make_data_readable_while_still_recording(tmp_path: Path) -> Non
     z = np.zeros(2, dtype=np.int32)
     with Recorder(by_episode, dt_ns=10) as rec:  # default: flush when a new episode starts
         for t in range(7):
-            rec.swarm_state(t, episode=t // 3, node=z, target=z, carrying=z, teacher=z,
-                            reward=z, activity=z)
+            rec.swarm_state(
+                t, episode=t // 3, node=z, target=z, carrying=z, teacher=z, reward=z, activity=z
+            )
         assert read_run(by_episode, warn=False).last_tick == 5
         rec.flush()
         assert read_run(by_episode, warn=False).last_tick == 6

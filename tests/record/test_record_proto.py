@@ -33,9 +33,22 @@ def test_generated_modules_are_up_to_date(tmp_path: Path) -> None:
         dest.mkdir(parents=True, exist_ok=True)
         shutil.copy(proto, dest / proto.name)
     protos = [f"edlc/record/proto/{p.name}" for p in sorted(PROTO_DIR.glob("*.proto"))]
-    subprocess.run([sys.executable, "-m", "grpc_tools.protoc", "-I", ".", "--python_out=.",
-                    "--pyi_out=.", *protos], cwd=tmp_path, check=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "grpc_tools.protoc",
+            "-I",
+            ".",
+            "--python_out=.",
+            "--pyi_out=.",
+            *protos,
+        ],
+        cwd=tmp_path,
+        check=True,
+    )
     for generated in sorted((tmp_path / "edlc" / "record" / "proto").glob("*_pb2.py*")):
         committed = PROTO_DIR / generated.name
         assert committed.read_text() == generated.read_text(), (
-            f"{committed.relative_to(ROOT)} is stale: run scripts/gen_proto.sh")
+            f"{committed.relative_to(ROOT)} is stale: run scripts/gen_proto.sh"
+        )

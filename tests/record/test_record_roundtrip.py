@@ -43,8 +43,19 @@ def _expect(frame: pd.DataFrame, rows: list[dict]) -> None:
     pd.testing.assert_frame_equal(_plain(frame, list(exp.columns)), exp, check_dtype=False)
 
 
-TOPICS = ["/swarm/state", "/swarm/poses", "/swarm/1/poses", "/rewards", "/messages",
-          "/episodes", "/teachers/dp/model", "/xbt/trace", "/world/graph", "/world/events", "/log"]
+TOPICS = [
+    "/swarm/state",
+    "/swarm/poses",
+    "/swarm/1/poses",
+    "/rewards",
+    "/messages",
+    "/episodes",
+    "/teachers/dp/model",
+    "/xbt/trace",
+    "/world/graph",
+    "/world/events",
+    "/log",
+]
 
 
 @pytest.mark.parametrize("topic", TOPICS)
@@ -62,8 +73,18 @@ def test_graph_nodes_table(recorded: tuple[Path, dict]) -> None:
 
 def test_swarm_state_dtypes_and_shape(recorded: tuple[Path, dict]) -> None:
     frame = read_run(recorded[0]).frame("/swarm/state")
-    assert list(frame.columns[:10]) == ["tick", "episode", "swarm", "robot", "node", "target",
-                                        "carrying", "teacher", "reward", "activity"]
+    assert list(frame.columns[:10]) == [
+        "tick",
+        "episode",
+        "swarm",
+        "robot",
+        "node",
+        "target",
+        "carrying",
+        "teacher",
+        "reward",
+        "activity",
+    ]
     assert frame["tick"].dtype == np.int64 and frame["node"].dtype == np.int32
     assert frame["carrying"].dtype == np.bool_ and frame["reward"].dtype == np.float64
     # Swarm 0 has no positions (NaN), swarm 1 has them.
@@ -128,8 +149,9 @@ def test_invalid_writes_are_rejected(tmp_path: Path) -> None:
     rec = Recorder(tmp_path / "bad.mcap", dt_ns=1)
     z = np.zeros(3, dtype=np.int32)
     with pytest.raises(InvalidRecordError, match="target has 2 elements"):
-        rec.swarm_state(0, episode=0, node=z, target=z[:2], carrying=z, teacher=z,
-                        reward=z, activity=z)
+        rec.swarm_state(
+            0, episode=0, node=z, target=z[:2], carrying=z, teacher=z, reward=z, activity=z
+        )
     with pytest.raises(InvalidRecordError, match="unknown reward kind 'jump'"):
         rec.rewards(0, episode=0, robot=[0], kind=["jump"], value=[1.0])
     with pytest.raises(InvalidRecordError, match=r"codes must be in 0\.\.127"):
@@ -156,8 +178,10 @@ def test_reward_kind_names_and_codes_agree(tmp_path: Path) -> None:
     assert read_run(path).frame("/rewards")["kind"].astype(str).tolist() == ["pickup", "failure"]
     assert {k.name: k.value for k in RewardKind} == {
         name.removeprefix("REWARD_KIND_"): v
-        for name, v in S.RewardEvents.DESCRIPTOR.fields_by_name["kind"].enum_type.values_by_name
-        .items() for v in [v.number]
+        for name, v in S.RewardEvents.DESCRIPTOR.fields_by_name[
+            "kind"
+        ].enum_type.values_by_name.items()
+        for v in [v.number]
     }
 
 

@@ -30,9 +30,11 @@ def test_same_inputs_give_identical_bytes_and_other_seed_differs(tmp_path: Path)
 def test_identical_bytes_across_processes_and_hash_seeds(tmp_path: Path) -> None:
     here, there = tmp_path / "here.mcap", tmp_path / "there.mcap"
     write_run(here, seed=11)
-    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
-            f"from pathlib import Path; from record_synth import write_run; "
-            f"write_run(Path({str(there)!r}), seed=11)")
+    code = (
+        f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+        f"from pathlib import Path; from record_synth import write_run; "
+        f"write_run(Path({str(there)!r}), seed=11)"
+    )
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
     subprocess.run([sys.executable, "-c", code], env=env, check=True)
     assert here.read_bytes() == there.read_bytes()
@@ -110,8 +112,11 @@ def test_stored_schemas_are_complete_file_descriptor_sets(decoded: tuple[Path, l
 
 
 def test_generated_modules_import_without_warnings() -> None:
-    code = ("import edlc.record.proto.world_pb2, edlc.record.proto.swarm_pb2, "
-            "edlc.record.proto.teachers_pb2, edlc.record.proto.xbt_pb2, edlc.record")
-    proc = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True,
-                          text=True, check=False)
+    code = (
+        "import edlc.record.proto.world_pb2, edlc.record.proto.swarm_pb2, "
+        "edlc.record.proto.teachers_pb2, edlc.record.proto.xbt_pb2, edlc.record"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=False
+    )
     assert proc.returncode == 0, proc.stderr

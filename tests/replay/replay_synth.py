@@ -73,29 +73,57 @@ def write_synthetic_run(
     """Record the synthetic run to ``path`` and return what was written."""
     rng = np.random.default_rng(seed)
     xs, ys, pairs = _grid()
-    info = SynthRun(path=Path(path), ticks=episodes * ticks, episodes=episodes, robots=robots,
-                    swarms=swarms)
-    config = {"scenario": "synthetic", "robots": robots, "episodes": episodes, "ticks": ticks,
-              "teachers": list(TEACHERS), "seed": seed}
+    info = SynthRun(
+        path=Path(path), ticks=episodes * ticks, episodes=episodes, robots=robots, swarms=swarms
+    )
+    config = {
+        "scenario": "synthetic",
+        "robots": robots,
+        "episodes": episodes,
+        "ticks": ticks,
+        "teachers": list(TEACHERS),
+        "seed": seed,
+    }
     node = np.zeros((swarms, robots), dtype=np.int32)
     carrying = np.zeros((swarms, robots), dtype=bool)
     teacher = np.tile(np.arange(robots, dtype=np.int32) % len(TEACHERS), (swarms, 1))
-    with Recorder(path, dt_ns=DT_NS, config=config, seed=seed,
-                  teacher_versions={"dp": "2", "oracle": "1"}, versions={"edlc": "test"}) as rec:
+    with Recorder(
+        path,
+        dt_ns=DT_NS,
+        config=config,
+        seed=seed,
+        teacher_versions={"dp": "2", "oracle": "1"},
+        versions={"edlc": "test"},
+    ) as rec:
         rec.add_attachment("scenario.toml", f"seed = {seed}\n", "application/toml")
         tick = 0
         for ep in range(1, episodes + 1):  # episodes from 1, as edlc.experiment records them
             if ep in (1, damage_episode):
                 if ep > 1:
                     pairs = [p for p in pairs if p not in DAMAGED]  # two edges are gone
-                    rec.world_event(tick, episode=ep, kind="catastrophic", edges_removed=4,
-                                    edges_added=0, cost_noise=0.0)
-                rec.graph(tick, episode=ep, reason="damage" if ep > 1 else "initial", node_x=xs,
-                          node_y=ys, home=HOME, victim_sites=np.array(SITES, np.int32),
-                          **_edges(pairs, xs, ys))
+                    rec.world_event(
+                        tick,
+                        episode=ep,
+                        kind="catastrophic",
+                        edges_removed=4,
+                        edges_added=0,
+                        cost_noise=0.0,
+                    )
+                rec.graph(
+                    tick,
+                    episode=ep,
+                    reason="damage" if ep > 1 else "initial",
+                    node_x=xs,
+                    node_y=ys,
+                    home=HOME,
+                    victim_sites=np.array(SITES, np.int32),
+                    **_edges(pairs, xs, ys),
+                )
                 info.graph_ticks.append(tick)
-            nbrs = {i: [b for a, b in pairs if a == i] + [a for a, b in pairs if b == i]
-                    for i in range(9)}
+            nbrs = {
+                i: [b for a, b in pairs if a == i] + [a for a, b in pairs if b == i]
+                for i in range(9)
+            }
             totals = np.zeros(len(TEACHERS))
             for _ in range(ticks):
                 ev_robot, ev_kind, ev_value = [], [], []
@@ -128,8 +156,13 @@ def write_synthetic_run(
                                 continue
                             goal = HOME if carrying[s, r] else SITES[r % 2]
                             if rng.random() < 0.8:  # mostly toward the goal, sometimes anywhere
-                                nxt = min(choices, key=lambda c, g=goal: (
-                                    abs(xs[c] - xs[g]) + abs(ys[c] - ys[g]), c))
+                                nxt = min(
+                                    choices,
+                                    key=lambda c, g=goal: (
+                                        abs(xs[c] - xs[g]) + abs(ys[c] - ys[g]),
+                                        c,
+                                    ),
+                                )
                             else:
                                 nxt = int(choices[int(rng.integers(len(choices)))])
                             cost = float(np.hypot(xs[here] - xs[nxt], ys[here] - ys[nxt]))
@@ -143,12 +176,25 @@ def write_synthetic_run(
                                 ev_value.append(-cost)
                     if s == 0:
                         np.add.at(totals, teacher[0], reward)
-                    rec.swarm_state(tick, episode=ep, swarm=s, node=node[s], target=target,
-                                    carrying=carrying[s], teacher=teacher[s], reward=reward,
-                                    activity=activity)
+                    rec.swarm_state(
+                        tick,
+                        episode=ep,
+                        swarm=s,
+                        node=node[s],
+                        target=target,
+                        carrying=carrying[s],
+                        teacher=teacher[s],
+                        reward=reward,
+                        activity=activity,
+                    )
                     rec.poses(tick, xs[node[s]], ys[node[s]], swarm=s)
-                rec.rewards(tick, episode=ep, robot=np.array(ev_robot, np.int32),
-                            kind=ev_kind, value=np.array(ev_value))
+                rec.rewards(
+                    tick,
+                    episode=ep,
+                    robot=np.array(ev_robot, np.int32),
+                    kind=ev_kind,
+                    value=np.array(ev_value),
+                )
                 at_home = np.flatnonzero(node[0] == HOME)
                 if len(at_home):
                     senders, receivers, kinds = [], [], []
@@ -158,28 +204,53 @@ def write_synthetic_run(
                         receivers += [f"teacher/{name}", f"robot/{r}", f"teacher/{name}"]
                         kinds += ["plan_request", "plan", "report"]
                     n = len(kinds)
-                    rec.messages(tick, episode=ep, kind=kinds, sender=senders,
-                                 receiver=receivers, entries=rng.integers(0, 9, n),
-                                 corrupted=rng.integers(0, 2, n), dropped=np.zeros(n, np.int64),
-                                 expected_reward=rng.normal(size=n) * 100,
-                                 epsilon=np.full(n, 0.1), samples=rng.integers(0, 5, n),
-                                 accepted=rng.random(n) < 0.8)
+                    rec.messages(
+                        tick,
+                        episode=ep,
+                        kind=kinds,
+                        sender=senders,
+                        receiver=receivers,
+                        entries=rng.integers(0, 9, n),
+                        corrupted=rng.integers(0, 2, n),
+                        dropped=np.zeros(n, np.int64),
+                        expected_reward=rng.normal(size=n) * 100,
+                        epsilon=np.full(n, 0.1),
+                        samples=rng.integers(0, 5, n),
+                        accepted=rng.random(n) < 0.8,
+                    )
                     info.message_ticks.append(tick)
                 visits = rng.integers(1, len(NODE_IDS), robots)
-                rec.xbt_trace(tick, episode=ep, node_ids=NODE_IDS,
-                              node=np.concatenate([np.zeros(robots, np.int64), visits]),
-                              agent=np.tile(np.arange(robots), 2),
-                              status=np.concatenate([np.full(robots, 3),
-                                                     rng.integers(1, 4, robots)]),
-                              reward=np.zeros(2 * robots))
+                rec.xbt_trace(
+                    tick,
+                    episode=ep,
+                    node_ids=NODE_IDS,
+                    node=np.concatenate([np.zeros(robots, np.int64), visits]),
+                    agent=np.tile(np.arange(robots), 2),
+                    status=np.concatenate([np.full(robots, 3), rng.integers(1, 4, robots)]),
+                    reward=np.zeros(2 * robots),
+                )
                 tick += 1
             end = tick - 1
             for t_i, name in enumerate(TEACHERS):
-                rec.episode_summary(end, episode=ep, teacher=name, reward=float(totals[t_i]),
-                                    epsilon=0.5 / ep * (1 - t_i), model_error=0.1 * t_i,
-                                    samples=3 * ep, failures=ep - 1, robots=robots,
-                                    deliveries=ep - 1)
-            rec.teacher_model(end, episode=ep, teacher="dp", version="2", epsilon=0.5 / ep,
-                              **_edges(pairs, xs, ys))
+                rec.episode_summary(
+                    end,
+                    episode=ep,
+                    teacher=name,
+                    reward=float(totals[t_i]),
+                    epsilon=0.5 / ep * (1 - t_i),
+                    model_error=0.1 * t_i,
+                    samples=3 * ep,
+                    failures=ep - 1,
+                    robots=robots,
+                    deliveries=ep - 1,
+                )
+            rec.teacher_model(
+                end,
+                episode=ep,
+                teacher="dp",
+                version="2",
+                epsilon=0.5 / ep,
+                **_edges(pairs, xs, ys),
+            )
             rec.log(end, f"episode {ep} done", level="info")
     return info

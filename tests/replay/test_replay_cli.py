@@ -28,8 +28,9 @@ def test_summary_when_stdout_is_not_a_terminal(synth: SynthRun) -> None:
     total = sum(i.count for i in run.topics.values())
     assert f"run.mcap: ticks 0..23 (24 ticks), episodes 1..3, {total} messages on 11 topics" in out
     for topic, info in run.topics.items():
-        assert any(line.split()[:3] == [topic, info.schema, str(info.count)]
-                   for line in out.splitlines()), topic
+        assert any(
+            line.split()[:3] == [topic, info.schema, str(info.count)] for line in out.splitlines()
+        ), topic
     assert "swarms at tick 23" in out and "swarm 0" in out and "swarm 1" in out
     state = run.frame("/swarm/state")
     reward = state[state.swarm == 0].reward.sum()
@@ -40,42 +41,83 @@ def test_summary_when_stdout_is_not_a_terminal(synth: SynthRun) -> None:
 def test_summary_of_a_selection(synth: SynthRun) -> None:
     r = runner.invoke(app, ["replay", str(synth.path), "--episodes", "2", "--exclude", "poses"])
     assert r.exit_code == 0, r.output
-    run = read_run(synth.path, topics=[t for t in read_run(synth.path).topics if "poses" not in t],
-                   start=8, end=16)
+    run = read_run(
+        synth.path,
+        topics=[t for t in read_run(synth.path).topics if "poses" not in t],
+        start=8,
+        end=16,
+    )
     total = sum(i.count for i in run.topics.values())
     assert f"ticks 8..15 (8 ticks), episodes 2..2, {total} messages on 9 topics" in r.stdout
     assert "/swarm/poses" not in r.stdout
 
 
 def test_json_stream_matches_read_run(synth: SynthRun) -> None:
-    r = runner.invoke(app, ["replay", str(synth.path), "--json", "--start", "5", "--end", "17",
-                            "--topics", "^/(swarm|rewards|messages|episodes)"])
+    r = runner.invoke(
+        app,
+        [
+            "replay",
+            str(synth.path),
+            "--json",
+            "--start",
+            "5",
+            "--end",
+            "17",
+            "--topics",
+            "^/(swarm|rewards|messages|episodes)",
+        ],
+    )
     assert r.exit_code == 0, r.output
     records = _json_lines(r.stdout)
-    topics = ["/episodes", "/messages", "/rewards", "/swarm/1/poses", "/swarm/poses",
-              "/swarm/state"]
+    topics = [
+        "/episodes",
+        "/messages",
+        "/rewards",
+        "/swarm/1/poses",
+        "/swarm/poses",
+        "/swarm/state",
+    ]
     ref = read_run(synth.path, topics=topics, start=5, end=17)
     counts: dict[str, int] = {}
     for rec in records:
         counts[rec["topic"]] = counts.get(rec["topic"], 0) + 1
-        assert set(rec) == {"topic", "tick", "episode", "sequence", "log_time", "publish_time",
-                            "data"}
+        assert set(rec) == {
+            "topic",
+            "tick",
+            "episode",
+            "sequence",
+            "log_time",
+            "publish_time",
+            "data",
+        }
         assert rec["log_time"] == rec["tick"] * 500_000_000
         assert rec["episode"] == rec["tick"] // 8 + 1
     assert counts == {t: ref.topics[t].count for t in topics if ref.topics[t].count}
     state = ref.frame("/swarm/state")
-    got = [(rec["tick"], rec["data"]["swarm"], r_, node)
-           for rec in records if rec["topic"] == "/swarm/state"
-           for r_, node in enumerate(rec["data"]["node"])]
+    got = [
+        (rec["tick"], rec["data"]["swarm"], r_, node)
+        for rec in records
+        if rec["topic"] == "/swarm/state"
+        for r_, node in enumerate(rec["data"]["node"])
+    ]
     assert got == list(zip(state.tick, state.swarm, state.robot, state.node, strict=True))
     msgs = ref.frame("/messages")
-    senders = [m["sender"] for rec in records if rec["topic"] == "/messages"
-               for m in rec["data"]["messages"]]
+    senders = [
+        m["sender"]
+        for rec in records
+        if rec["topic"] == "/messages"
+        for m in rec["data"]["messages"]
+    ]
     assert senders == msgs["sender"].tolist()
     episodes = [rec["data"] for rec in records if rec["topic"] == "/episodes"]
-    assert [(e["episode"], e["teacher"], e["reward"]) for e in episodes] == list(zip(
-        ref.frame("/episodes").episode, ref.frame("/episodes").teacher,
-        ref.frame("/episodes").reward, strict=True))
+    assert [(e["episode"], e["teacher"], e["reward"]) for e in episodes] == list(
+        zip(
+            ref.frame("/episodes").episode,
+            ref.frame("/episodes").teacher,
+            ref.frame("/episodes").reward,
+            strict=True,
+        )
+    )
 
 
 def test_json_of_an_empty_selection_is_empty(synth: SynthRun) -> None:
@@ -83,14 +125,17 @@ def test_json_of_an_empty_selection_is_empty(synth: SynthRun) -> None:
     assert r.exit_code == 0 and r.stdout == ""
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--episodes", "x:y"], "bad episode range 'x:y'"),
-    (["--episodes", "0:2"], "episodes are counted from 1"),
-    (["--episodes", "3:1"], "3 > 1"),
-    (["--episodes", "7:"], "no episode in 7: (the run has episodes 1..3)"),
-    (["--topics", "("], "bad --topics regular expression"),
-    (["--start", "9", "--end", "3"], "--start (9) must be less than --end (3)"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--episodes", "x:y"], "bad episode range 'x:y'"),
+        (["--episodes", "0:2"], "episodes are counted from 1"),
+        (["--episodes", "3:1"], "3 > 1"),
+        (["--episodes", "7:"], "no episode in 7: (the run has episodes 1..3)"),
+        (["--topics", "("], "bad --topics regular expression"),
+        (["--start", "9", "--end", "3"], "--start (9) must be less than --end (3)"),
+    ],
+)
 def test_selection_errors_are_one_line(synth: SynthRun, args: list[str], message: str) -> None:
     r = runner.invoke(app, ["replay", str(synth.path), *args])
     assert r.exit_code == 1, r.output
@@ -102,8 +147,11 @@ def test_selection_errors_are_one_line(synth: SynthRun, args: list[str], message
 def test_file_errors_are_one_line(tmp_path: Path) -> None:
     text = tmp_path / "notes.txt"
     text.write_text("not an mcap file\n")
-    cases = [(tmp_path / "missing.mcap", "no such file"), (text, "is not an MCAP file"),
-             (tmp_path, "is a directory")]
+    cases = [
+        (tmp_path / "missing.mcap", "no such file"),
+        (text, "is not an MCAP file"),
+        (tmp_path, "is a directory"),
+    ]
     for command in (["replay"], ["replay", "--json"], ["diff"]):
         for path, message in cases:
             extra = [str(path)] if command[0] == "diff" else []
@@ -118,8 +166,9 @@ def test_negative_tick_is_a_usage_error(synth: SynthRun) -> None:
     assert r.exit_code == 2
 
 
-def test_rerun_without_a_display_fails_cleanly(synth: SynthRun,
-                                               monkeypatch: pytest.MonkeyPatch) -> None:
+def test_rerun_without_a_display_fails_cleanly(
+    synth: SynthRun, monkeypatch: pytest.MonkeyPatch
+) -> None:
     if not sys.platform.startswith("linux"):
         pytest.skip("the no-display check is for Linux")
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -148,8 +197,11 @@ def test_a_truncated_run_plays_what_can_be_read(synth: SynthRun, tmp_path: Path)
     cut.write_bytes(data[: int(len(data) * 0.3)])  # episode 1 survives (flushed), the rest not
     with pytest.warns(UserWarning):
         ref = read_run(cut)
-    assert 0 < sum(i.count for i in ref.topics.values()) < sum(
-        i.count for i in read_run(synth.path).topics.values())
+    assert (
+        0
+        < sum(i.count for i in ref.topics.values())
+        < sum(i.count for i in read_run(synth.path).topics.values())
+    )
     r = runner.invoke(app, ["replay", str(cut), "--json"])
     assert r.exit_code == 0
     assert r.stderr.startswith("warning: ") and "incomplete" in r.stderr

@@ -29,19 +29,28 @@ def _copy(src: Path, dst: Path, change: Callable[[str, Message], bytes | None]) 
         assert summary is not None
         w = Writer(out)
         w.start(profile="", library="test-copy")
-        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data)
-                      for sid, s in summary.schemas.items()}
-        channel_ids = {cid: w.register_channel(c.topic, c.message_encoding,
-                                               schema_ids[c.schema_id], c.metadata)
-                       for cid, c in summary.channels.items()}
+        schema_ids = {
+            sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()
+        }
+        channel_ids = {
+            cid: w.register_channel(
+                c.topic, c.message_encoding, schema_ids[c.schema_id], c.metadata
+            )
+            for cid, c in summary.channels.items()
+        }
         for m in reader.iter_metadata():
             w.add_metadata(m.name, m.metadata)
         for _, channel, msg in reader.iter_messages(log_time_order=False):
             data = change(channel.topic, msg)
             if data == b"":
                 continue
-            w.add_message(channel_ids[msg.channel_id], msg.log_time, data or msg.data,
-                          msg.publish_time, msg.sequence)
+            w.add_message(
+                channel_ids[msg.channel_id],
+                msg.log_time,
+                data or msg.data,
+                msg.publish_time,
+                msg.sequence,
+            )
         w.finish()
 
 

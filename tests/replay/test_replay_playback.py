@@ -38,29 +38,47 @@ def _expected_range(synth: SynthRun, sel: Selection) -> tuple[int | None, int | 
     return start, end
 
 
-@settings(max_examples=40, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(start=TICKS, end=TICKS, include=st.sampled_from(PATTERNS),
-       exclude=st.sampled_from(PATTERNS), first=EPISODE, last=EPISODE, use_episodes=st.booleans())
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    start=TICKS,
+    end=TICKS,
+    include=st.sampled_from(PATTERNS),
+    exclude=st.sampled_from(PATTERNS),
+    first=EPISODE,
+    last=EPISODE,
+    use_episodes=st.booleans(),
+)
 def test_selection_has_exactly_the_messages_read_run_reads(
-    synth: SynthRun, start: int | None, end: int | None, include: str | None,
-    exclude: str | None, first: int | None, last: int | None, use_episodes: bool,
+    synth: SynthRun,
+    start: int | None,
+    end: int | None,
+    include: str | None,
+    exclude: str | None,
+    first: int | None,
+    last: int | None,
+    use_episodes: bool,
 ) -> None:
     episodes = (first, last) if use_episodes else None
     sel = Selection(start=start, end=end, topics=include, exclude=exclude, episodes=episodes)
     bad_range = start is not None and end is not None and start >= end
     bad_episodes = episodes is not None and (
         (first is not None and first > synth.episodes)
-        or (first is not None and last is not None and first > last))
+        or (first is not None and last is not None and first > last)
+    )
     if bad_range or bad_episodes:
         with pytest.raises(PlaybackError):
             open_playback(synth.path, sel)
         return
     pb = open_playback(synth.path, sel)
     all_topics = read_run(synth.path).topics
-    topics = sorted(t for t in all_topics
-                    if (include is None or re.search(include, t))
-                    and (exclude is None or not re.search(exclude, t)))
+    topics = sorted(
+        t
+        for t in all_topics
+        if (include is None or re.search(include, t))
+        and (exclude is None or not re.search(exclude, t))
+    )
     lo, hi = _expected_range(synth, sel)
     assert (pb.start, pb.end) == (lo, hi)
     assert pb.topics == topics
@@ -103,7 +121,10 @@ def test_bad_regex_is_a_playback_error(synth: SynthRun) -> None:
 def test_episode_spans_follow_the_recorded_episodes(synth: SynthRun) -> None:
     spans = episode_spans(synth.path)
     assert [(s.episode, s.number, s.first_tick, s.last_tick) for s in spans] == [
-        (1, 1, 0, 7), (2, 2, 8, 15), (3, 3, 16, 23)]
+        (1, 1, 0, 7),
+        (2, 2, 8, 15),
+        (3, 3, 16, 23),
+    ]
 
 
 def test_records_decode_the_fields(synth: SynthRun) -> None:
@@ -152,5 +173,6 @@ def test_views_match_the_frames(synth: SynthRun) -> None:
         assert {k: n for k, n in v.messages.items() if n} == now
         so_far = {k: so_far[k] + v.messages[k] for k in so_far}
         assert v.messages_total == so_far
-        assert v.events == (("catastrophic damage: -4 +0 edges, cost noise 0",)
-                            if v.tick == 8 else ())
+        assert v.events == (
+            ("catastrophic damage: -4 +0 edges, cost noise 0",) if v.tick == 8 else ()
+        )

@@ -25,12 +25,18 @@ runner = CliRunner()
 
 
 def _rerun(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(RERUN), *args], capture_output=True, text=True, timeout=120,
-                          check=False)
+    return subprocess.run(
+        [str(RERUN), *args], capture_output=True, text=True, timeout=120, check=False
+    )
 
 
-_DATA = ("Points2D:positions", "LineStrips2D:strips", "Scalars:scalars", "TextLog:text",
-         "AnnotationContext:context")
+_DATA = (
+    "Points2D:positions",
+    "LineStrips2D:strips",
+    "Scalars:scalars",
+    "TextLog:text",
+    "AnnotationContext:context",
+)
 
 
 def _chunks(rrd: Path) -> list[tuple[str, int, list[str]]]:
@@ -91,8 +97,13 @@ def test_rrd_has_one_row_per_tick_and_snapshot(rrd: Path, synth: SynthRun) -> No
         assert rows[f"/world/graph/{name}"] == len(synth.graph_ticks) == 2
     for swarm in (0, 1):
         assert rows[f"/world/swarm{swarm}/robots"] == synth.ticks
-        for series in ("activity/idle", "activity/explore", "carrying", "reward/tick",
-                       "reward/cumulative"):
+        for series in (
+            "activity/idle",
+            "activity/explore",
+            "carrying",
+            "reward/tick",
+            "reward/cumulative",
+        ):
             assert rows[f"/swarm{swarm}/{series}"] == synth.ticks
     for teacher in TEACHERS:
         for field in ("reward", "epsilon", "model_error", "deliveries"):
@@ -115,8 +126,14 @@ def test_rrd_timelines_are_tick_and_sim_time_only(rrd: Path) -> None:
     assert "every timeline on every chunk is sorted" in stats.stdout
     assert "/world/swarm1/robots: 1" in stats.stdout and "/episodes/reward/dp: 2" in stats.stdout
     data = [(e, c) for e, _, cols in _chunks(rrd) for c in cols if c in _DATA]
-    for entity in ("/world/graph/edges", "/world/swarm1/robots", "/episodes/reward/dp",
-                   "/messages/log", "/xbt/visits/root/3/move", "/swarm0/activity/home"):
+    for entity in (
+        "/world/graph/edges",
+        "/world/swarm1/robots",
+        "/episodes/reward/dp",
+        "/messages/log",
+        "/xbt/visits/root/3/move",
+        "/swarm0/activity/home",
+    ):
         # One data chunk per entity: bulk-logged with one send_columns call (plus, for the
         # plotted series, one static chunk with the line colour and name).
         assert sum(e == entity for e, _ in data) == 1, entity
@@ -179,15 +196,18 @@ def test_rrd_is_reproducible(rrd: Path, synth: SynthRun, tmp_path: Path) -> None
     same = _rerun("rrd", "compare", str(rrd), str(again))
     assert same.returncode == 0, same.stdout + same.stderr
     part = tmp_path / "part.rrd"
-    assert runner.invoke(app, ["replay", str(synth.path), "--end", "20", "--rrd",
-                               str(part)]).exit_code == 0
+    assert (
+        runner.invoke(app, ["replay", str(synth.path), "--end", "20", "--rrd", str(part)]).exit_code
+        == 0
+    )
     assert _rerun("rrd", "compare", str(rrd), str(part)).returncode != 0
 
 
 def test_rrd_json_together_keeps_stdout_clean(synth: SynthRun, tmp_path: Path) -> None:
     out = tmp_path / "both.rrd"
-    r = runner.invoke(app, ["replay", str(synth.path), "--rrd", str(out), "--json",
-                            "--topics", "^/episodes$"])
+    r = runner.invoke(
+        app, ["replay", str(synth.path), "--rrd", str(out), "--json", "--topics", "^/episodes$"]
+    )
     assert r.exit_code == 0
     assert [json.loads(line)["topic"] for line in r.stdout.splitlines()] == ["/episodes"] * 6
     assert r.stderr.startswith("wrote ") and out.exists()
@@ -203,8 +223,15 @@ def test_rrd_into_a_missing_directory_is_one_line(synth: SynthRun, tmp_path: Pat
 def test_screenshot_with_the_headless_viewer(synth: SynthRun, tmp_path: Path) -> None:
     from PIL import Image
 
-    icds = [p for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d")
-            for p in Path(d).glob("*.json")] if sys.platform.startswith("linux") else [None]
+    icds = (
+        [
+            p
+            for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d")
+            for p in Path(d).glob("*.json")
+        ]
+        if sys.platform.startswith("linux")
+        else [None]
+    )
     if not icds:
         pytest.skip("no Vulkan driver (e.g. apt-get install mesa-vulkan-drivers)")
     png = tmp_path / "view.png"

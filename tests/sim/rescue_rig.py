@@ -102,7 +102,9 @@ class Rig:
         self.teacher = teacher if teacher is not None else make_teacher("oracle", self.graph)
         seeds = np.random.SeedSequence(seed).spawn(3)
         self.school = School(
-            [self.teacher], n_robots, np.random.default_rng(seeds[0]),
+            [self.teacher],
+            n_robots,
+            np.random.default_rng(seeds[0]),
             group_nodes=(DECISIONS[0], DECISIONS[-1]),
         )
         self.swarm = RescueSwarm(
@@ -138,8 +140,14 @@ class Rig:
         assert (self.arrays.plan >= 0).all()
         return step
 
-    def place(self, node: int, *, target: int | None = None, carrying: bool | None = None,
-              robots: np.ndarray | slice = slice(None)) -> None:
+    def place(
+        self,
+        node: int,
+        *,
+        target: int | None = None,
+        carrying: bool | None = None,
+        robots: np.ndarray | slice = slice(None),
+    ) -> None:
         """Put robots somewhere (the state a run could reach), keeping their plans."""
         self.arrays.node[robots] = node
         if target is not None:
@@ -168,7 +176,13 @@ def worlds(draw):
 
     def graph(edges):
         costs = [float(1 + (7 * u + 3 * v) % 11) for u, v in edges]
-        return NavGraph.from_edges([u for u, _ in edges], [v for _, v in edges], costs, coords,
-                                   home=0, sites=range(1, n_sites + 1))
+        return NavGraph.from_edges(
+            [u for u, _ in edges],
+            [v for _, v in edges],
+            costs,
+            coords,
+            home=0,
+            sites=range(1, n_sites + 1),
+        )
 
     return graph(sorted(real)), graph(believed)

@@ -115,12 +115,12 @@ def test_the_round_trip_at_a_site_is_not_a_loop(engine: str) -> None:
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(world=worlds(), engine=st.sampled_from(ENGINES), seed=st.integers(0, 2**16),
-       n=st.integers(1, 5))
+@given(
+    world=worlds(), engine=st.sampled_from(ENGINES), seed=st.integers(0, 2**16), n=st.integers(1, 5)
+)
 def test_a_consistent_table_never_triggers_the_guard(world, engine, seed, n) -> None:
     real, _ = world
-    rig = Rig(engine, n, graph=real, teacher=make_teacher("oracle", real), seed=seed,
-              explore=False)
+    rig = Rig(engine, n, graph=real, teacher=make_teacher("oracle", real), seed=seed, explore=False)
     rig.begin_episode()
     for _ in range(40):
         assert not loops(rig).any()
@@ -130,8 +130,14 @@ def test_a_consistent_table_never_triggers_the_guard(world, engine, seed, n) -> 
 @pytest.mark.parametrize("world", ["graph", "physics"])
 def test_a_whole_oracle_run_never_triggers_the_guard(world: str) -> None:
     sc = load_scenario(
-        "small", {"world": world, "episodes": 2, "ticks": 60 if world == "graph" else 120,
-                  "students.explore": False, "physics.substeps": 20},
+        "small",
+        {
+            "world": world,
+            "episodes": 2,
+            "ticks": 60 if world == "graph" else 120,
+            "students.explore": False,
+            "physics.substeps": 20,
+        },
     )
     sim = Simulation(RunConfig(scenario=sc, teachers=("oracle",)))
     swarm = sim.swarms[0].robots

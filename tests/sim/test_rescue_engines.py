@@ -28,7 +28,8 @@ def snapshot(rig: Rig, step) -> dict:
     batches = [b for _, b in handed]
     joined = Samples.concat(batches) if batches else None
     return {
-        "status": step.status, "reward": step.reward,
+        "status": step.status,
+        "reward": step.reward,
         "events": (step.robot, step.kind, step.value),
         **{f"arrays.{k}": v.copy() for k, v in vars(a).items()},
         "samples.count": buf.count.copy(),
@@ -66,8 +67,7 @@ def assert_same(x, y, where: str) -> None:
 def build_pair(graph, believed, n, seed, eps=None, kind="dp", **options):
     """The same swarm twice: batched and reference (each with its own, identical teacher)."""
     return [
-        Rig(engine, n, graph=graph, teacher=make_teacher(kind, believed, eps), seed=seed,
-            **options)
+        Rig(engine, n, graph=graph, teacher=make_teacher(kind, believed, eps), seed=seed, **options)
         for engine in ("batched", "reference")
     ]
 
@@ -104,8 +104,13 @@ def test_ticker_outputs_agree_tick_by_tick_on_the_small_world(kind: str) -> None
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(world=worlds(), eps=st.sampled_from([0.0, 0.4, 1.0]), seed=st.integers(0, 2**16),
-       n=st.integers(1, 6), retarget=st.sampled_from([0.0, 0.1, 1.0]))
+@given(
+    world=worlds(),
+    eps=st.sampled_from([0.0, 0.4, 1.0]),
+    seed=st.integers(0, 2**16),
+    n=st.integers(1, 6),
+    retarget=st.sampled_from([0.0, 0.1, 1.0]),
+)
 def test_engines_agree_on_random_worlds(world, eps, seed, n, retarget) -> None:
     real, believed = world
     rigs = build_pair(real, believed, n, seed, eps=eps, retarget_p=retarget)
@@ -116,8 +121,10 @@ def test_engines_agree_on_random_worlds(world, eps, seed, n, retarget) -> None:
 def mcap_messages(path) -> list[tuple[str, int, bytes]]:
     with open(path, "rb") as f:
         reader = make_reader(f)
-        return [(c.topic, m.log_time, bytes(m.data))
-                for _, c, m in reader.iter_messages(log_time_order=False)]
+        return [
+            (c.topic, m.log_time, bytes(m.data))
+            for _, c, m in reader.iter_messages(log_time_order=False)
+        ]
 
 
 def mcap_run_config(path) -> dict:

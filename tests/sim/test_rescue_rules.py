@@ -29,7 +29,10 @@ from edlc.teachers.school import MessageKind
 from edlc.xbt.nodes import Status
 
 MOVE, PICKUP, DROPOFF, FAILURE = (
-    RewardKind.MOVE, RewardKind.PICKUP, RewardKind.DROPOFF, RewardKind.FAILURE
+    RewardKind.MOVE,
+    RewardKind.PICKUP,
+    RewardKind.DROPOFF,
+    RewardKind.FAILURE,
 )
 engines = pytest.mark.parametrize("engine", ENGINES)
 
@@ -159,18 +162,35 @@ def test_missing_next_hop_gives_a_failure_sample_and_another_real_edge(engine: s
     rows = sorted(
         row
         for _, s in handed
-        for row in zip(s.robot.tolist(), s.tick.tolist(), s.src.tolist(), s.dst.tolist(),
-                       s.cost.tolist(), s.failed.tolist(), strict=True)
+        for row in zip(
+            s.robot.tolist(),
+            s.tick.tolist(),
+            s.src.tolist(),
+            s.dst.tolist(),
+            s.cost.tolist(),
+            s.failed.tolist(),
+            strict=True,
+        )
     )
     want = []
     for r in range(n):
-        want += [(r, failed_tick - 1, 0, 3, 10.0, False), (r, failed_tick, 3, 1, 100.0, True),
-                 (r, failed_tick, 3, expected[r], 10.0, False)]
+        want += [
+            (r, failed_tick - 1, 0, 3, 10.0, False),
+            (r, failed_tick, 3, 1, 100.0, True),
+            (r, failed_tick, 3, expected[r], 10.0, False),
+        ]
     assert rows == sorted(want)
     assert teacher.n_pending == 3 * n
-    reports = [(r, s) for k, r, s in zip(rig.school.messages.kind, rig.school.messages.robot,
-                                         rig.school.messages.samples, strict=True)
-               if k == MessageKind.REPORT]
+    reports = [
+        (r, s)
+        for k, r, s in zip(
+            rig.school.messages.kind,
+            rig.school.messages.robot,
+            rig.school.messages.samples,
+            strict=True,
+        )
+        if k == MessageKind.REPORT
+    ]
     assert reports == [(r, 3) for r in range(n)]
 
     rig.begin_episode()  # the teacher folds them: the tunnel is gone from its map
@@ -200,8 +220,9 @@ def test_a_dead_end_with_only_a_phantom_hop_fails_without_moving(engine: str) ->
     edges = [(u, v, c) for u, v, c in TINY_EDGES]
     coords = np.vstack([TINY_COORDS, [[3.0, -1.0]]])
     base = symmetric_graph(edges, coords)
-    real = NavGraph.from_edges([*base.src, 4], [*base.dst, 5], [*base.cost, 5.0], coords,
-                               home=0, sites=(1, 2))
+    real = NavGraph.from_edges(
+        [*base.src, 4], [*base.dst, 5], [*base.cost, 5.0], coords, home=0, sites=(1, 2)
+    )
     believed = symmetric_graph([*edges, (4, 5, 5.0)], coords)
     rig = Rig(engine, 2, graph=real, teacher=make_teacher("oracle", believed))
     rig.begin_episode()
@@ -266,8 +287,13 @@ def test_exploration_never_puts_a_phantom_hop_behind_a_real_one(engine: str, exp
 
 @engines
 def test_without_exploration_the_plan_is_followed(engine: str) -> None:
-    rig = Rig(engine, 20, teacher=make_teacher("dp", tiny_graph(), epsilon=0.9), retarget_p=0.0,
-              explore=False)
+    rig = Rig(
+        engine,
+        20,
+        teacher=make_teacher("dp", tiny_graph(), epsilon=0.9),
+        retarget_p=0.0,
+        explore=False,
+    )
     rig.start()
     for _ in range(5):
         rig.place(4, target=1, carrying=False)
@@ -292,8 +318,13 @@ def test_retarget_picks_sites_uniformly(engine: str) -> None:
 
 # ------------------------------------------------------------------ properties on random worlds
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(world=worlds(), engine=st.sampled_from(ENGINES), eps=st.sampled_from([0.0, 0.3, 1.0]),
-       seed=st.integers(0, 2**16), n=st.integers(1, 5))
+@given(
+    world=worlds(),
+    engine=st.sampled_from(ENGINES),
+    eps=st.sampled_from([0.0, 0.3, 1.0]),
+    seed=st.integers(0, 2**16),
+    n=st.integers(1, 5),
+)
 def test_one_real_edge_per_tick_and_rewards_add_up(world, engine, eps, seed, n) -> None:
     real, believed = world
     rig = Rig(engine, n, graph=real, teacher=make_teacher("dp", believed, epsilon=eps), seed=seed)

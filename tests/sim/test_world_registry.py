@@ -42,7 +42,12 @@ def test_the_graph_world_registers_exactly_the_documented_names_in_both_forms() 
 
 @pytest.mark.parametrize("name", ["rescue.json", "rescue.toml", "rescue-q.json"])
 def test_rescue_trees_check_clean_against_the_graph_world(name: str) -> None:
-    assert check(load((DATASETS if name.endswith(".toml") else BUNDLED) / name), world_registry("graph")) == []
+    assert (
+        check(
+            load((DATASETS if name.endswith(".toml") else BUNDLED) / name), world_registry("graph")
+        )
+        == []
+    )
 
 
 def test_unknown_world() -> None:

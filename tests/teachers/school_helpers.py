@@ -54,8 +54,15 @@ def trip(swarm, robot: int, damage: float, *, tick: int = 0, n_moves: int = 2) -
     one = np.array([robot])
     for k in range(n_moves):
         src, dst = (0, 3) if k % 2 == 0 else (3, 0)
-        swarm.samples.append(one, tick, np.array([src]), np.array([dst]),
-                             np.array([damage / n_moves]), False, teacher)
+        swarm.samples.append(
+            one,
+            tick,
+            np.array([src]),
+            np.array([dst]),
+            np.array([damage / n_moves]),
+            False,
+            teacher,
+        )
     swarm.arrays.delivered[robot] += PICKUP + DROPOFF
     swarm.arrays.damage[robot] += damage
 

@@ -145,8 +145,13 @@ def test_recorded_messages_match_the_channel_settings(tmp_path):
 def test_recorded_messages_with_crossover_count_group_entries(tmp_path):
     sc = load_scenario(
         "small",
-        {"episodes": 3, "seed": 2, "channel.noise": 0.1, "channel.bandwidth": 20,
-         "students.crossover": True},
+        {
+            "episodes": 3,
+            "seed": 2,
+            "channel.noise": 0.1,
+            "channel.bandwidth": 20,
+            "students.crossover": True,
+        },
     )
     run(RunConfig(scenario=sc, teachers=("oracle", "dp"), mix=True), tmp_path / "mix.mcap")
     _, plans = plan_messages(tmp_path / "mix.mcap")
@@ -170,8 +175,16 @@ def _runs(tmp_path, episodes: int, topics: list[str], **over) -> dict:
     out = {}
     for seed in SEEDS:
         for noise in (0.0, 0.05):
-            sc = load_scenario("small", {"seed": seed, "episodes": episodes, "channel.noise": noise,
-                                         "students.explore": False, **over})
+            sc = load_scenario(
+                "small",
+                {
+                    "seed": seed,
+                    "episodes": episodes,
+                    "channel.noise": noise,
+                    "students.explore": False,
+                    **over,
+                },
+            )
             path = tmp_path / f"s{seed}-n{noise}.mcap"
             result = run(RunConfig(scenario=sc, teachers=("dp",)), path)
             out[seed, noise] = (result, read_run(path, topics=topics))
@@ -182,8 +195,12 @@ def _runs(tmp_path, episodes: int, topics: list[str], **over) -> dict:
 def exploring(tmp_path_factory):
     """Without phantom edges in the teacher's map (``extra = 0``) no planned hop ever fails, so
     without noise nothing makes the robots leave the plan (no failure fallback, no loop guard)."""
-    runs = _runs(tmp_path_factory.mktemp("explore"), 10, ["/samples", "/teachers/dp/model"],
-                 **{"teacher_map.extra": 0.0})
+    runs = _runs(
+        tmp_path_factory.mktemp("explore"),
+        10,
+        ["/samples", "/teachers/dp/model"],
+        **{"teacher_map.extra": 0.0},
+    )
     out = {}
     for key, (_, rec) in runs.items():
         s = rec.frame("/samples")

@@ -87,16 +87,23 @@ DAMAGE_AFTER = 12  # calm episodes, enough for both to reach the floor first: wi
 def catastrophe(tmp_path_factory):
     sc = load_scenario(
         "small",
-        {"episodes": DAMAGE_AFTER + 3, "ticks": 100, "seed": 0,
-         "damage": [{"after_episode": DAMAGE_AFTER, "p_delete": 0.5, "p_add": 0.1,
-                     "cost_noise": 0.5}]},
+        {
+            "episodes": DAMAGE_AFTER + 3,
+            "ticks": 100,
+            "seed": 0,
+            "damage": [
+                {"after_episode": DAMAGE_AFTER, "p_delete": 0.5, "p_add": 0.1, "cost_noise": 0.5}
+            ],
+        },
     )
     path = tmp_path_factory.mktemp("eager") / "cat.mcap"
     run(RunConfig(scenario=sc, teachers=("dp-black", "dp-red")), path)
     ep = read_run(path, topics=["/episodes"]).frame("/episodes")
     assert set(ep["swarm"]) == {0, 1}  # one swarm per teacher
-    return {v: ep.pivot(index="episode", columns="teacher", values=v)
-            for v in ("epsilon", "failures", "model_error")}
+    return {
+        v: ep.pivot(index="episode", columns="teacher", values=v)
+        for v in ("epsilon", "failures", "model_error")
+    }
 
 
 def test_recorded_epsilons_around_the_catastrophe(catastrophe):

@@ -39,8 +39,9 @@ def lost_teacher() -> DPTeacher:
     """A DP teacher whose map reaches no victim site: expected reward -inf (weight: trust)."""
     g = tiny_graph()
     keep = ~np.isin(g.indices, [1, 2])  # no edge into a site
-    model = NavGraph.from_edges(g.src[keep], g.indices[keep], g.cost[keep], g.coords,
-                                home=0, sites=(1, 2))
+    model = NavGraph.from_edges(
+        g.src[keep], g.indices[keep], g.cost[keep], g.coords, home=0, sites=(1, 2)
+    )
     return DPTeacher(model, name="lost", decision_ids=DECISIONS)
 
 
@@ -129,16 +130,20 @@ def test_crossover_chooses_per_group_independently():
     assert abs(mixed - 0.5) < band(0.5, n)
     # one request per teacher and student, naming the groups it is for
     log = sch.messages
-    reqs = [(r, t) for k, r, t in zip(log.kind, log.robot, log.teacher, strict=True)
-            if k == MessageKind.PLAN_REQUEST]
+    reqs = [
+        (r, t)
+        for k, r, t in zip(log.kind, log.robot, log.teacher, strict=True)
+        if k == MessageKind.PLAN_REQUEST
+    ]
     assert len(reqs) == len(set(reqs))
 
 
 def test_single_teacher_is_always_chosen_and_accepted():
     swarm, sch = make_swarm(promising([1.0]), 50, seed=1, base_trust=1e-3)
     arrive_home(swarm, sch, np.arange(50), tick=0, deliver=False)
-    assert all(sch.messages.accepted[i] for i, k in enumerate(sch.messages.kind)
-               if k == MessageKind.PLAN)
+    assert all(
+        sch.messages.accepted[i] for i, k in enumerate(sch.messages.kind) if k == MessageKind.PLAN
+    )
     assert (swarm.arrays.teacher == 0).all()
     assert (swarm.arrays.plan == sch.current[0]).all()
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import edlc.testing as kit
@@ -45,15 +44,17 @@ def test_check_world_with_a_reference_only_leaf_compares_the_fallback():
     world, registry = scripted(2)
     only_ref = LeafRegistry()
     for spec in registry.specs():
-        only_ref.add(spec.kind, spec.name, spec.fn,
-                     batched=None if spec.name == "rest" else spec.batched)
+        only_ref.add(
+            spec.kind, spec.name, spec.fn, batched=None if spec.name == "rest" else spec.batched
+        )
     # the batched evaluator falls back to the reference form per agent: they still agree
     assert kit.check_world(world, only_ref, TREE, ticks=5) == 10
 
 
 def test_check_determinism_on_the_small_scenario():
-    report = kit.check_determinism("small", overrides={"robots": 3, "nodes": 20, "episodes": 2,
-                                                       "ticks": 15, "seed": 4})
+    report = kit.check_determinism(
+        "small", overrides={"robots": 3, "nodes": 20, "episodes": 2, "ticks": 15, "seed": 4}
+    )
     assert len(report.sha256) == 64 and report.size > 1000
     assert report.runs == ("run 1", "run 2")
 
@@ -71,14 +72,17 @@ def test_check_determinism_fails_on_a_run_that_reads_the_clock(monkeypatch):
 
     monkeypatch.setattr(leaves.RescueSwarm, "begin_tick", leaky)
     with pytest.raises(kit.CheckError, match="not deterministic"):
-        kit.check_determinism("small", overrides={"robots": 3, "nodes": 20, "episodes": 1,
-                                                  "ticks": 30, "seed": 4}, repeats=3)
+        kit.check_determinism(
+            "small",
+            overrides={"robots": 3, "nodes": 20, "episodes": 1, "ticks": 30, "seed": 4},
+            repeats=3,
+        )
 
 
 def test_fixture_helpers_take_their_folder(tmp_path, monkeypatch):
     (tmp_path / "fixtures.toml").write_text(
         '[tiny]\nscenario = "small"\nteachers = ["dp"]\n'
-        'overrides = { robots = 3, nodes = 20, episodes = 2, ticks = 15, seed = 2 }\n'
+        "overrides = { robots = 3, nodes = 20, episodes = 2, ticks = 15, seed = 2 }\n"
     )
     spec = kit.load_specs(tmp_path)[0]
     assert "is missing" in kit.check_fixture(spec, tmp_path)

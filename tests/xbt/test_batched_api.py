@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 
+from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 from edlc.xbt import (
     Action,
     BatchedEvaluator,

@@ -11,8 +11,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from xbt_engine_trees import engine_trees
-from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 
+from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 from edlc.xbt.batched import BatchedEvaluator
 from edlc.xbt.engines import ReferenceSwarm, make_evaluator
 from edlc.xbt.nodes import QChoice

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 
 from edlc.errors import EdlcError
+from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 from edlc.xbt import (
     Action,
     Choice,

@@ -1,15 +1,15 @@
 """Composites, py_trees style: scripted children, the expected (status, reward) at every tick.
 
 Each table runs on the reference interpreter and (with identical agents) on the batched evaluator
-(:func:`edlc.testing.scripted.run_both`). Scripts do not cycle: a leaf ticked more often than scripted fails
-the test, so the tables also pin down which children are (not) re-ticked.
+(:func:`edlc.testing.scripted.run_both`). Scripts do not cycle: a leaf ticked more often than
+scripted fails the test, so the tables also pin down which children are (not) re-ticked.
 """
 
 from __future__ import annotations
 
 import pytest
-from edlc.testing.scripted import run_both
 
+from edlc.testing.scripted import run_both
 from edlc.xbt.nodes import (
     Action,
     Choice,
@@ -136,7 +136,6 @@ def test_q_choice_orders_by_q_and_learns_from_each_candidates_whole_run():
 
 def test_q_choice_q_values_after_the_table_above():
     from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
-
     from edlc.xbt.reference import Interpreter
 
     tree = QChoice("gen", Action("go"), "key", epsilon=0.0, alpha=0.5, initial=0.0)

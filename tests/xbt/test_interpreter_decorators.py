@@ -6,7 +6,6 @@ Run on both engines (see :func:`edlc.testing.scripted.run_both`); scripts do not
 from __future__ import annotations
 
 from edlc.testing.scripted import run_both
-
 from edlc.xbt.nodes import (
     Action,
     Negate,

@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from xbt_engine_trees import engine_trees
-from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 
+from edlc.testing.scripted import ScriptWorld, leaf_roles, registry_for
 from edlc.xbt import (
     Action,
     Condition,

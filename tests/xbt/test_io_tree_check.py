@@ -27,7 +27,13 @@ from edlc.xbt.nodes import (
 ROOT = Path(__file__).resolve().parents[2]
 DATASETS = ROOT / "datasets" / "xbt"
 RESCUE_ACTIONS = (
-    "drop_off", "go", "go_learn", "home_visit", "pick_up", "target_home", "target_victim"
+    "drop_off",
+    "go",
+    "go_learn",
+    "home_visit",
+    "pick_up",
+    "target_home",
+    "target_victim",
 )
 
 

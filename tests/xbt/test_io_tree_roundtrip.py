@@ -81,7 +81,10 @@ def test_rescue_tree_is_fig_1() -> None:
 
 def test_rescue_q_differs_only_in_move() -> None:
     move = QChoice(
-        name="move", generate="candidate_edges", key="node_target", epsilon=0.05,
+        name="move",
+        generate="candidate_edges",
+        key="node_target",
+        epsilon=0.05,
         child=Action("go_learn"),
     )
     tree = load(BUNDLED / "rescue-q.json")

@@ -395,9 +395,13 @@ class Registry:
             if move is None:
                 current = state.aliases.get(alias)
                 if current is None:
-                    raise RollbackError(f"{name} has no alias {alias!r} to roll back "
-                                        f"({self._describe(name, numbers)})")
-                raise RollbackError(f"{name}: alias {alias!r} has no earlier target to roll back "
-                                    f"to ({name}@{current} is the first version it pointed at)")
+                    raise RollbackError(
+                        f"{name} has no alias {alias!r} to roll back "
+                        f"({self._describe(name, numbers)})"
+                    )
+                raise RollbackError(
+                    f"{name}: alias {alias!r} has no earlier target to roll back "
+                    f"to ({name}@{current} is the first version it pointed at)"
+                )
             alias_io.write_aliases(self._teacher_dir(name), state, move, self.created_by)
         return move

@@ -78,16 +78,20 @@ class RegistryLockedError(RegistryError):
 def check_name(name: str) -> str:
     """Validate a teacher name (a letter, then letters, digits, ``_ . -``; at most 64)."""
     if not isinstance(name, str) or not _NAME.match(name):
-        raise SpecError(f"bad teacher name {name!r}: use a letter, then letters, digits, '_', "
-                        "'.' or '-' (at most 64)")
+        raise SpecError(
+            f"bad teacher name {name!r}: use a letter, then letters, digits, '_', "
+            "'.' or '-' (at most 64)"
+        )
     return name
 
 
 def check_alias(alias: str) -> str:
     """Validate an alias name (like a teacher name, and not ``latest``)."""
     if not isinstance(alias, str) or not _NAME.match(alias) or alias in RESERVED_REFS:
-        raise SpecError(f"bad alias {alias!r}: use a letter, then letters, digits, '_', '.' or "
-                        "'-' (not 'latest')")
+        raise SpecError(
+            f"bad alias {alias!r}: use a letter, then letters, digits, '_', '.' or "
+            "'-' (not 'latest')"
+        )
     return alias
 
 
@@ -99,8 +103,10 @@ def parse_spec(spec: str) -> tuple[str, int | str | None]:
     """
     text = str(spec).strip()
     name, at, ref = text.partition("@")
-    usage = ("expected NAME or NAME@REF (REF: a version number, 'latest' or an alias), "
-             "e.g. dp@3, dp@deployed")
+    usage = (
+        "expected NAME or NAME@REF (REF: a version number, 'latest' or an alias), "
+        "e.g. dp@3, dp@deployed"
+    )
     if not name or (at and not ref) or "@" in ref:
         raise SpecError(f"bad teacher spec {spec!r}: {usage}")
     try:
@@ -142,9 +148,11 @@ def json_safe(value: Any) -> Any:
     Raises:
         SpecError: For values that are not JSON data.
     """
-    if hasattr(value, "item") and not isinstance(value, str | bytes) and getattr(
-        value, "ndim", 0
-    ) == 0:
+    if (
+        hasattr(value, "item")
+        and not isinstance(value, str | bytes)
+        and getattr(value, "ndim", 0) == 0
+    ):
         value = value.item()
     if isinstance(value, bool) or value is None or isinstance(value, str | int):
         return value

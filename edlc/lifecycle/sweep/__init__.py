@@ -253,14 +253,23 @@ def run_sweep(
         if st.point.name not in outcomes:
             part = _partial(st.path)
             stopped = interrupted and part.exists() and part.stat().st_mtime >= wall_start
-            outcomes[st.point.name] = PointOutcome(st.point.name,
-                                                   "interrupted" if stopped else "pending")
+            outcomes[st.point.name] = PointOutcome(
+                st.point.name, "interrupted" if stopped else "pending"
+            )
     ordered = {p.name: outcomes[p.name] for p in sweep.points}
     table, episodes = collect(sweep, ordered)
     summary = summarise(table, sweep.points)
     files = write_results(sweep.output, table, summary, episodes, sweep.points) if write else {}
-    return SweepResult(sweep, ordered, table, summary, interrupted,
-                       time.perf_counter() - started, files, backend.describe())
+    return SweepResult(
+        sweep,
+        ordered,
+        table,
+        summary,
+        interrupted,
+        time.perf_counter() - started,
+        files,
+        backend.describe(),
+    )
 
 
 def _settle(path: Path, outcome: PointOutcome, backend: Backend) -> PointOutcome:
@@ -272,9 +281,11 @@ def _settle(path: Path, outcome: PointOutcome, backend: Backend) -> PointOutcome
         outcome.data = None
     if outcome.status == "ok" and not path.exists():
         outcome = PointOutcome(
-            outcome.name, "failed", outcome.wall_seconds,
+            outcome.name,
+            "failed",
+            outcome.wall_seconds,
             error=f"the worker wrote {path}, which is not visible here: use --transfer (results "
-                  "come back through the scheduler) or an output folder every worker shares",
+            "come back through the scheduler) or an output folder every worker shares",
         )
     err = error_path(path)
     if outcome.status == "ok":
@@ -284,8 +295,9 @@ def _settle(path: Path, outcome: PointOutcome, backend: Backend) -> PointOutcome
             outcome.metrics = None
     elif outcome.status == "failed":
         drop_cached(path)
-        err.write_text(f"{outcome.error}\n\n{outcome.traceback or ''}".rstrip() + "\n",
-                       encoding="utf-8")
+        err.write_text(
+            f"{outcome.error}\n\n{outcome.traceback or ''}".rstrip() + "\n", encoding="utf-8"
+        )
     return outcome
 
 

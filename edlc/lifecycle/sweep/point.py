@@ -69,8 +69,13 @@ class SweepPoint:
 
     def labels(self) -> dict[str, Any]:
         """The point's parameters as table columns (``scenario``, ``teacher``, ``mix``, ...)."""
-        return {"scenario": self.scenario, "teacher": self.teacher, "mix": self.mix,
-                "seed": self.seed, **self.params}
+        return {
+            "scenario": self.scenario,
+            "teacher": self.teacher,
+            "mix": self.mix,
+            "seed": self.seed,
+            **self.params,
+        }
 
     def config(self) -> RunConfig:
         """The run configuration.
@@ -86,8 +91,14 @@ class SweepPoint:
         extra: dict[str, Any] = {}
         if self.design is not None:
             extra["design"] = loads(self.design, "json", filename="<sweep design>")
-        return RunConfig(scenario=scenario, teachers=self.teachers, mix=self.mix,
-                         trace_xbt=self.trace_xbt, engine=self.engine, **extra)
+        return RunConfig(
+            scenario=scenario,
+            teachers=self.teachers,
+            mix=self.mix,
+            trace_xbt=self.trace_xbt,
+            engine=self.engine,
+            **extra,
+        )
 
 
 # ---------------------------------------------------------------------------- names

@@ -33,8 +33,9 @@ REWARD_METRICS = ("reward_mean", "reward_first", "reward_last", "reward_best")
 _META = ("name", "status", "error", "wall_seconds", "path", "scenario", "teachers", "mix", "seed")
 
 
-def collect(sweep: Sweep, outcomes: Mapping[str, PointOutcome]) -> tuple[pd.DataFrame,
-                                                                          pd.DataFrame]:
+def collect(
+    sweep: Sweep, outcomes: Mapping[str, PointOutcome]
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The results table (a row per point and teacher) and the episode rewards of a sweep.
 
     Args:
@@ -64,19 +65,26 @@ def collect(sweep: Sweep, outcomes: Mapping[str, PointOutcome]) -> tuple[pd.Data
                 base |= {"status": "failed", "error": f"cannot read {path.name}: {exc}"}
             else:
                 metrics = found["teachers"]
-                rewards = pd.DataFrame(found["episodes"], columns=["teacher", "episode",
-                                                                   "reward"])
+                rewards = pd.DataFrame(found["episodes"], columns=["teacher", "episode", "reward"])
                 episodes.append(rewards.assign(name=point.name, **_labels(point)))
         if not metrics:
             rows.append(base | {"teacher": None})
         for teacher, values in metrics.items():
             rows.append(base | {"teacher": teacher} | values)
     table = pd.DataFrame(rows)
-    first = [c for c in (*_META, *_param_names(sweep.points), "teacher", "episodes",
-                         *REWARD_METRICS) if c in table.columns]
+    first = [
+        c
+        for c in (*_META, *_param_names(sweep.points), "teacher", "episodes", *REWARD_METRICS)
+        if c in table.columns
+    ]
     table = table[first + [c for c in table.columns if c not in first]]
-    episode_frame = pd.concat(episodes, ignore_index=True) if episodes else pd.DataFrame(
-        columns=["teacher", "episode", "reward", "name", "scenario", "teachers", "mix", "seed"])
+    episode_frame = (
+        pd.concat(episodes, ignore_index=True)
+        if episodes
+        else pd.DataFrame(
+            columns=["teacher", "episode", "reward", "name", "scenario", "teachers", "mix", "seed"]
+        )
+    )
     return table, episode_frame
 
 
@@ -94,8 +102,11 @@ def _param_names(points: Sequence[SweepPoint]) -> list[str]:
 
 
 def _config_columns(table: pd.DataFrame, points: Sequence[SweepPoint]) -> list[str]:
-    return [c for c in ("scenario", "teachers", "mix", *_param_names(points), "teacher")
-            if c in table.columns]
+    return [
+        c
+        for c in ("scenario", "teachers", "mix", *_param_names(points), "teacher")
+        if c in table.columns
+    ]
 
 
 def summarise(table: pd.DataFrame, points: Sequence[SweepPoint]) -> pd.DataFrame:
@@ -109,8 +120,12 @@ def summarise(table: pd.DataFrame, points: Sequence[SweepPoint]) -> pd.DataFrame
     import pandas as pd
 
     config = [c for c in _config_columns(table, points) if c != "teacher"]
-    metric_cols = [c for c in table.columns if c not in (*_META, *config, "teacher", "episodes")
-                   and pd.api.types.is_numeric_dtype(table[c])]
+    metric_cols = [
+        c
+        for c in table.columns
+        if c not in (*_META, *config, "teacher", "episodes")
+        and pd.api.types.is_numeric_dtype(table[c])
+    ]
     metric_cols = [c for c in (*REWARD_METRICS, *sorted(metric_cols)) if c in metric_cols]
     keyed = table.assign(**{f"_k{i}": table[c].map(_hashable) for i, c in enumerate(config)})
     rows: list[dict[str, Any]] = []
@@ -119,12 +134,16 @@ def summarise(table: pd.DataFrame, points: Sequence[SweepPoint]) -> pd.DataFrame
         failed = int((group["status"] == "failed").sum())
         recorded = group[group["status"].isin(["ok", "skipped"]) & group["teacher"].notna()]
         if recorded.empty:
-            rows.append(head | {"teacher": None, "n": 0, "failed": failed}
-                        | _stats(recorded, metric_cols))
+            rows.append(
+                head | {"teacher": None, "n": 0, "failed": failed} | _stats(recorded, metric_cols)
+            )
             continue
         for teacher, part in recorded.groupby("teacher", sort=False):
-            rows.append(head | {"teacher": teacher, "n": len(part), "failed": failed}
-                        | _stats(part, metric_cols))
+            rows.append(
+                head
+                | {"teacher": teacher, "n": len(part), "failed": failed}
+                | _stats(part, metric_cols)
+            )
     return pd.DataFrame(rows)
 
 
@@ -148,12 +167,15 @@ def _stats(group: pd.DataFrame, metric_cols: Sequence[str]) -> dict[str, float]:
         if n > 1:
             sem = std / math.sqrt(n)
             if sem > 0:
-                low, high = (float(x) for x in stats.t.interval(0.95, n - 1, loc=mean,
-                                                                 scale=sem))
+                low, high = (float(x) for x in stats.t.interval(0.95, n - 1, loc=mean, scale=sem))
             else:
                 low = high = mean
-        out |= {f"{col}.mean": mean, f"{col}.std": std, f"{col}.ci_low": low,
-                f"{col}.ci_high": high}
+        out |= {
+            f"{col}.mean": mean,
+            f"{col}.std": std,
+            f"{col}.ci_low": low,
+            f"{col}.ci_high": high,
+        }
     return out
 
 
@@ -179,23 +201,26 @@ def plot_rewards(episodes: pd.DataFrame, points: Sequence[SweepPoint], path: str
     fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.6 * nrows), squeeze=False)
     for ax, (values, panel) in zip(axes.flat, panels, strict=False):
         values = values if isinstance(values, tuple) else (values,)
-        title = [str(values[0])] + [f"{k}={v}" for k, v in zip(panel_keys[1:], values[1:],
-                                                                strict=True)
-                                    if not (k == "mix" and v == "False")]
+        title = [str(values[0])] + [
+            f"{k}={v}"
+            for k, v in zip(panel_keys[1:], values[1:], strict=True)
+            if not (k == "mix" and v == "False")
+        ]
         for (teachers, teacher), line in panel.groupby(["teachers", "teacher"], sort=False):
             stat = line.groupby("episode")["reward"].agg(["mean", "min", "max", "count"])
             label = teacher if teachers == teacher else f"{teacher} (in {teachers})"
             n = int(stat["count"].max())
             (drawn,) = ax.plot(stat.index, stat["mean"], label=f"{label} (n={n})", lw=1.6)
-            ax.fill_between(stat.index, stat["min"], stat["max"], color=drawn.get_color(),
-                            alpha=0.2, lw=0)
+            ax.fill_between(
+                stat.index, stat["min"], stat["max"], color=drawn.get_color(), alpha=0.2, lw=0
+            )
         ax.set_title(", ".join(title), fontsize=10)
         ax.set_xlabel("episode")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel("total reward")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    for ax in list(axes.flat)[len(panels):]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     fig.suptitle("reward per episode: mean over seeds, band = min-max", fontsize=11)
     fig.tight_layout()
@@ -204,8 +229,13 @@ def plot_rewards(episodes: pd.DataFrame, points: Sequence[SweepPoint], path: str
     return True
 
 
-def write_results(folder: Path, table: pd.DataFrame, summary: pd.DataFrame,
-                  episodes: pd.DataFrame, points: Sequence[SweepPoint]) -> dict[str, Path]:
+def write_results(
+    folder: Path,
+    table: pd.DataFrame,
+    summary: pd.DataFrame,
+    episodes: pd.DataFrame,
+    points: Sequence[SweepPoint],
+) -> dict[str, Path]:
     """Write ``results.parquet``, ``results.csv``, ``summary.csv`` and ``reward.png``.
 
     Files are written to a temporary name and renamed, so a reader never sees half a table.
@@ -241,8 +271,11 @@ def _for_parquet(table: pd.DataFrame) -> pd.DataFrame:
     out = table.copy()
     for col in out.columns:
         if out[col].dtype == object:
-            kinds = {type(v) for v in out[col] if v is not None and not (
-                isinstance(v, float) and math.isnan(v))}
+            kinds = {
+                type(v)
+                for v in out[col]
+                if v is not None and not (isinstance(v, float) and math.isnan(v))
+            }
             if kinds <= {int, float} and kinds:
                 out[col] = pd.to_numeric(out[col])
             elif len(kinds) > 1 or not kinds <= {str}:

@@ -93,8 +93,13 @@ def execute_point(point: SweepPoint, out: str | None, registry: str | None = Non
     except (RunInterrupted, KeyboardInterrupt):
         return PointOutcome(point.name, "interrupted", time.perf_counter() - started)
     except Exception as exc:
-        return PointOutcome(point.name, "failed", time.perf_counter() - started,
-                            error=_one_line(exc), traceback=traceback.format_exc())
+        return PointOutcome(
+            point.name,
+            "failed",
+            time.perf_counter() - started,
+            error=_one_line(exc),
+            traceback=traceback.format_exc(),
+        )
     wall = time.perf_counter() - started
     return PointOutcome(point.name, "ok", wall, data=data, metrics=_metrics(out, data))
 
@@ -149,15 +154,28 @@ class Backend:
         return cls("serial") if n == 0 else cls("pool", workers=n)
 
     @classmethod
-    def dask(cls, scheduler: str | None = None, *, local: int | None = None, client: Any = None,
-             transfer: bool = False, connect_timeout: float = 30.0) -> Backend:
+    def dask(
+        cls,
+        scheduler: str | None = None,
+        *,
+        local: int | None = None,
+        client: Any = None,
+        transfer: bool = False,
+        connect_timeout: float = 30.0,
+    ) -> Backend:
         """A Dask cluster: a scheduler address, a LocalCluster of ``local`` workers, or a client."""
         if sum(x is not None for x in (scheduler, local, client)) != 1:
             raise SweepError("give exactly one of a scheduler address, --dask-local N or a client")
         if local is not None and local < 1:
             raise SweepError(f"--dask-local: must be >= 1, got {local}")
-        return cls("dask", workers=local or 0, scheduler=scheduler, client=client,
-                   transfer=transfer, connect_timeout=connect_timeout)
+        return cls(
+            "dask",
+            workers=local or 0,
+            scheduler=scheduler,
+            client=client,
+            transfer=transfer,
+            connect_timeout=connect_timeout,
+        )
 
     def describe(self) -> str:
         """A short label (``pool of 2 processes``, ``Dask at tcp://...``)."""
@@ -175,8 +193,9 @@ class Backend:
 Done = Callable[[SweepPoint, PointOutcome], None]
 
 
-def execute(tasks: Sequence[Task], backend: Backend, on_done: Done,
-            registry: str | None = None) -> bool:
+def execute(
+    tasks: Sequence[Task], backend: Backend, on_done: Done, registry: str | None = None
+) -> bool:
     """Run ``tasks`` on ``backend``, calling ``on_done`` as each finishes (in this process).
 
     Returns:
@@ -242,11 +261,21 @@ def _run_pool(tasks: Sequence[Task], workers: int, on_done: Done, registry: str 
 
     ctx = multiprocessing.get_context(_start_method())
     if ctx.get_start_method() == "forkserver":  # workers fork with the run's modules imported
-        ctx.set_forkserver_preload(["edlc.lifecycle.sweep.run", "edlc.experiment.loop",
-                                    "edlc.lifecycle.sweep.metrics", "edlc.record.reader"])
+        ctx.set_forkserver_preload(
+            [
+                "edlc.lifecycle.sweep.run",
+                "edlc.experiment.loop",
+                "edlc.lifecycle.sweep.metrics",
+                "edlc.record.reader",
+            ]
+        )
     stop = ctx.Event()
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
-                               initializer=_pool_init, initargs=(stop,))
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)),
+        mp_context=ctx,
+        initializer=_pool_init,
+        initargs=(stop,),
+    )
     futures = {pool.submit(_pool_call, point, out, registry): point for point, out in tasks}
     pending = set(futures)
     interrupted = False
@@ -291,13 +320,13 @@ def _pool_outcome(fut: Any, point: SweepPoint) -> PointOutcome:
     if isinstance(exc, KeyboardInterrupt):
         return PointOutcome(point.name, "interrupted")
     text = "".join(traceback.format_exception(exc))
-    return PointOutcome(point.name, "failed", error=f"worker process failed: {_one_line(exc)}",
-                        traceback=text)
+    return PointOutcome(
+        point.name, "failed", error=f"worker process failed: {_one_line(exc)}", traceback=text
+    )
 
 
 # ---------------------------------------------------------------------------- Dask
-def _run_dask(tasks: Sequence[Task], backend: Backend, on_done: Done,
-              registry: str | None) -> bool:
+def _run_dask(tasks: Sequence[Task], backend: Backend, on_done: Done, registry: str | None) -> bool:
     from distributed import as_completed
 
     client, close = _dask_client(backend)
@@ -307,8 +336,14 @@ def _run_dask(tasks: Sequence[Task], backend: Backend, on_done: Done,
         token = uuid.uuid4().hex[:8]  # task keys only; nothing of it reaches a recording
         by_key: dict[Any, SweepPoint] = {}
         for point, out in tasks:
-            fut = client.submit(execute_point, point, None if backend.transfer else out,
-                                registry, key=f"edlc-sweep-{token}-{point.name}", pure=False)
+            fut = client.submit(
+                execute_point,
+                point,
+                None if backend.transfer else out,
+                registry,
+                key=f"edlc-sweep-{token}-{point.name}",
+                pure=False,
+            )
             by_key[fut.key] = point
             futures.append(fut)
         try:
@@ -331,8 +366,13 @@ def _dask_client(backend: Backend) -> tuple[Any, Callable[[], None]]:
     if backend.client is not None:
         return backend.client, lambda: None
     if backend.scheduler is None:
-        cluster = LocalCluster(n_workers=backend.workers, processes=True, threads_per_worker=1,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=backend.workers,
+            processes=True,
+            threads_per_worker=1,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
         client = Client(cluster)
 
         def close_local() -> None:
@@ -343,8 +383,9 @@ def _dask_client(backend: Backend) -> tuple[Any, Callable[[], None]]:
     try:
         client = Client(backend.scheduler, timeout=backend.connect_timeout)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"cannot connect to the Dask scheduler at {backend.scheduler}: "
-                         f"{_one_line(exc)}") from None
+        raise SweepError(
+            f"cannot connect to the Dask scheduler at {backend.scheduler}: {_one_line(exc)}"
+        ) from None
     return client, client.close
 
 
@@ -357,17 +398,22 @@ def _check_workers(client: Any, backend: Backend) -> None:
         try:
             client.wait_for_workers(1, timeout=wait)
         except TimeoutError:
-            raise SweepError(f"no Dask worker joined {backend.describe()} within {wait:g} s"
-                             ) from None
+            raise SweepError(
+                f"no Dask worker joined {backend.describe()} within {wait:g} s"
+            ) from None
     here = importlib.metadata.version("edlc")
     found = client.run(importlib.metadata.version, "edlc", on_error="return")
     for worker, version in sorted(found.items()):
         if isinstance(version, BaseException):
-            raise SweepError(f"Dask worker {worker} cannot import edlc ({_one_line(version)}): "
-                             f"install edlc {here} on every worker")
+            raise SweepError(
+                f"Dask worker {worker} cannot import edlc ({_one_line(version)}): "
+                f"install edlc {here} on every worker"
+            )
         if version != here:
-            raise SweepError(f"Dask worker {worker} has edlc {version}, this machine {here}: "
-                             "install the same version everywhere (runs must be identical)")
+            raise SweepError(
+                f"Dask worker {worker} has edlc {version}, this machine {here}: "
+                "install the same version everywhere (runs must be identical)"
+            )
 
 
 def _dask_outcome(fut: Any, point: SweepPoint) -> PointOutcome:
@@ -376,6 +422,7 @@ def _dask_outcome(fut: Any, point: SweepPoint) -> PointOutcome:
     if fut.status == "error":
         exc = fut.exception()
         tb = "".join(traceback.format_tb(fut.traceback())) if fut.traceback() else ""
-        return PointOutcome(point.name, "failed", error=f"Dask task failed: {_one_line(exc)}",
-                            traceback=tb)
+        return PointOutcome(
+            point.name, "failed", error=f"Dask task failed: {_one_line(exc)}", traceback=tb
+        )
     return fut.result()

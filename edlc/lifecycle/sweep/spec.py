@@ -102,8 +102,10 @@ class SweepSpec(BaseModel):
     def _check_overrides(cls, overrides: dict[str, Any]) -> dict[str, Any]:
         for key in overrides:
             if key in SPECIAL_KEYS and key != "seed":
-                raise ValueError(f"overrides.{key}: not a scenario parameter (put it in [grid] "
-                                 "or at the top level)")
+                raise ValueError(
+                    f"overrides.{key}: not a scenario parameter (put it in [grid] "
+                    "or at the top level)"
+                )
             _check_param(f"overrides.{key}", key, None)
         return overrides
 
@@ -149,13 +151,14 @@ def _check_param(where: str, key: str, value: Any) -> None:
             raise ValueError(f"{where}: must be a preset name or a .toml path")
     elif key == "teacher":
         if not isinstance(value, str) or not value.strip(" ,"):
-            raise ValueError(f"{where}: must be a teacher spec such as \"dp\" or \"oracle,dp\"")
+            raise ValueError(f'{where}: must be a teacher spec such as "dp" or "oracle,dp"')
     elif key == "mix":
         if not isinstance(value, bool):
             raise ValueError(f"{where}: must be true or false")
     elif key == "seed":
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
-                                  or value < 0):
+        if value is not None and (
+            isinstance(value, bool) or not isinstance(value, int) or value < 0
+        ):
             raise ValueError(f"{where}: must be an integer >= 0")
     else:
         _check_scenario_key(where, key)
@@ -177,8 +180,9 @@ def _check_scenario_key(where: str, key: str) -> None:
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(f"{where}: {key!r} is not a scenario parameter{hint}")
         annotation = fields[part].annotation
-        model = annotation if isinstance(annotation, type) and issubclass(annotation, Model) \
-            else None
+        model = (
+            annotation if isinstance(annotation, type) and issubclass(annotation, Model) else None
+        )
 
 
 _MESSAGES = {
@@ -272,8 +276,9 @@ def _expand(spec: SweepSpec, folder: Path, label: str) -> list[SweepPoint]:
             field_name = "grid.scenario" if "scenario" in spec.grid else "scenario"
             bases[source] = _resolve_scenario(source, folder, label, field_name)
         scenario, base = bases[source]
-        teachers = tuple(t.strip() for t in str(keys.get("teacher", spec.teacher)).split(",")
-                         if t.strip())
+        teachers = tuple(
+            t.strip() for t in str(keys.get("teacher", spec.teacher)).split(",") if t.strip()
+        )
         if not teachers:
             raise SweepError(f"{label}: {where}.teacher: no teacher given")
         params = {k: v for k, v in keys.items() if k not in SPECIAL_KEYS}
@@ -294,15 +299,18 @@ def _expand(spec: SweepSpec, folder: Path, label: str) -> list[SweepPoint]:
             other_where, other = seen[point.name]
             if other == point:
                 continue  # an explicit point that repeats a grid point
-            raise SweepError(f"{label}: {where} and {other_where} have the same name "
-                             f"{point.name!r} but different parameters")
+            raise SweepError(
+                f"{label}: {where} and {other_where} have the same name "
+                f"{point.name!r} but different parameters"
+            )
         seen[point.name] = (where, point)
         points.append(point)
     return points
 
 
-def _resolve_scenario(source: str, folder: Path, label: str,
-                      where: str) -> tuple[str, dict[str, Any]]:
+def _resolve_scenario(
+    source: str, folder: Path, label: str, where: str
+) -> tuple[str, dict[str, Any]]:
     from edlc.sim.scenario import ScenarioError, load_scenario
     from edlc.sim.scenario.presets import PRESETS
 

@@ -81,8 +81,11 @@ def _blueprint(*, screenshot_layout: bool = False) -> Any:
                 rrb.TimeSeriesView(origin="episodes/reward", name="episode reward per teacher"),
                 rrb.TimeSeriesView(origin="episodes/epsilon", name="epsilon per teacher"),
                 rrb.TimeSeriesView(origin="swarm0/activity", name="swarm 0 activity"),
-                rrb.TextLogView(origin="/", contents=["events", "log", "messages/log"],
-                                name="events, log, messages"),
+                rrb.TextLogView(
+                    origin="/",
+                    contents=["events", "log", "messages/log"],
+                    name="events, log, messages",
+                ),
             ),
             column_shares=[3, 2],
         ),
@@ -170,8 +173,10 @@ def spawn_viewer(
         import sys
 
         if sys.platform.startswith("linux"):
-            raise RerunError("cannot start the Rerun viewer: no display (DISPLAY is not set); "
-                             "write a file with --rrd OUT.rrd and open it with `rerun OUT.rrd`")
+            raise RerunError(
+                "cannot start the Rerun viewer: no display (DISPLAY is not set); "
+                "write a file with --rrd OUT.rrd and open it with `rerun OUT.rrd`"
+            )
     # rr.spawn looks the viewer up on PATH: put the one bundled with rerun-sdk first.
     viewer_dir = str(_viewer_binary().parent)
     if viewer_dir not in os.environ.get("PATH", "").split(os.pathsep):
@@ -253,11 +258,19 @@ def screenshot(
     with tempfile.TemporaryDirectory(prefix="edlc-shot-") as tmp:
         rrd, png, err = Path(tmp) / "view.rrd", Path(tmp) / "view.png", Path(tmp) / "viewer.log"
         export_rrd(run, rrd, screenshot_layout=True, carry_graph=carry_graph)
-        cmd = [str(_viewer_binary()), "--headless", "--hide-welcome-screen", "--port", str(port),
-               "--window-size", f"{width}x{height}"]
+        cmd = [
+            str(_viewer_binary()),
+            "--headless",
+            "--hide-welcome-screen",
+            "--port",
+            str(port),
+            "--window-size",
+            f"{width}x{height}",
+        ]
         with open(err, "w") as log:
-            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log,
-                                    env={**os.environ, "RUST_LOG": "error"})
+            proc = subprocess.Popen(
+                cmd, stdout=subprocess.DEVNULL, stderr=log, env={**os.environ, "RUST_LOG": "error"}
+            )
         started = time.monotonic()
         try:
             client, deadline = None, time.monotonic() + timeout
@@ -272,8 +285,9 @@ def screenshot(
                 except Exception:
                     client = None
                     if time.monotonic() > deadline:
-                        raise RerunError("the headless Rerun viewer did not start in "
-                                         f"{timeout:g} s") from None
+                        raise RerunError(
+                            f"the headless Rerun viewer did not start in {timeout:g} s"
+                        ) from None
                     time.sleep(0.2)
             client.open(str(rrd))
             client.set_time("tick", sequence=int(tick), play_state="paused")

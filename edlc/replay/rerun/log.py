@@ -20,12 +20,31 @@ from edlc.replay.playback import ACTIVITY_NAMES
 
 __all__ = ["log_run", "teacher_names"]
 
-_PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
-            (227, 119, 194), (23, 190, 207), (188, 189, 34)]
-_ACTIVITY_COLORS = [(150, 150, 150), (44, 160, 44), (214, 39, 40), (230, 200, 40),
-                    (148, 103, 189)]  # idle, home, rescue, return, explore
-_LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "error": "ERROR",
-           "fatal": "CRITICAL", "unknown": "TRACE"}
+_PALETTE = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (23, 190, 207),
+    (188, 189, 34),
+]
+_ACTIVITY_COLORS = [
+    (150, 150, 150),
+    (44, 160, 44),
+    (214, 39, 40),
+    (230, 200, 40),
+    (148, 103, 189),
+]  # idle, home, rescue, return, explore
+_LEVELS = {
+    "debug": "DEBUG",
+    "info": "INFO",
+    "warning": "WARN",
+    "error": "ERROR",
+    "fatal": "CRITICAL",
+    "unknown": "TRACE",
+}
 
 
 def teacher_names(run: Run) -> list[str]:
@@ -64,8 +83,10 @@ class _Logger:
     def times(self, ticks: Any) -> list[Any]:
         ticks = np.asarray(ticks, dtype=np.int64)
         sim = (ticks * self.dt_ns).astype("timedelta64[ns]")
-        return [self.rr.TimeColumn("tick", sequence=ticks),
-                self.rr.TimeColumn("sim_time", duration=sim)]
+        return [
+            self.rr.TimeColumn("tick", sequence=ticks),
+            self.rr.TimeColumn("sim_time", duration=sim),
+        ]
 
     def send(self, entity: str, ticks: Any, columns: Iterable[Any]) -> None:
         if len(ticks) == 0:
@@ -110,8 +131,10 @@ def _graph_in_force(run: Run) -> tuple[list[pd.DataFrame], list[pd.DataFrame]]:
         return [], []
     last = max(int(df["tick"].max()) for df in nodes)
     edges = [before.frame(t, "edges") for t in topics]
-    return ([df[df["tick"] == last].assign(tick=start) for df in nodes],
-            [df[df["tick"] == last].assign(tick=start) for df in edges])
+    return (
+        [df[df["tick"] == last].assign(tick=start) for df in nodes],
+        [df[df["tick"] == last].assign(tick=start) for df in edges],
+    )
 
 
 def _graph(log: _Logger, run: Run, carry: bool) -> tuple[pd.DataFrame | None, float]:
@@ -122,9 +145,11 @@ def _graph(log: _Logger, run: Run, carry: bool) -> tuple[pd.DataFrame | None, fl
     if not all_nodes:
         return None, 1.0
     nodes = pd.concat(all_nodes, ignore_index=True)
-    edges = pd.concat(old_edges + [df for _, df in _frames(run, "edlc.GraphSnapshot", "edges")]
-                      or [pd.DataFrame(columns=["tick", "edge_src", "edge_dst"])],
-                      ignore_index=True)
+    edges = pd.concat(
+        old_edges + [df for _, df in _frames(run, "edlc.GraphSnapshot", "edges")]
+        or [pd.DataFrame(columns=["tick", "edge_src", "edge_dst"])],
+        ignore_index=True,
+    )
     extent = float(max(np.ptp(nodes["x"]), np.ptp(nodes["y"]), 1.0))
     radius = extent / 120
     ticks = np.unique(nodes["tick"].to_numpy())
@@ -141,36 +166,55 @@ def _graph(log: _Logger, run: Run, carry: bool) -> tuple[pd.DataFrame | None, fl
         pairs = np.unique(np.sort(np.stack([src[ok], dst[ok]], axis=1), axis=1), axis=0)
         strips += [xy[[a, b]] for a, b in pairs]
         lengths.append(len(pairs))
-        for name, mask in (("nodes", np.ones(len(nd), bool)), ("home", nd["home"].to_numpy()),
-                           ("victims", nd["victim_site"].to_numpy())):
+        for name, mask in (
+            ("nodes", np.ones(len(nd), bool)),
+            ("home", nd["home"].to_numpy()),
+            ("victims", nd["victim_site"].to_numpy()),
+        ):
             pts[name].append(xy[mask])
             counts[name].append(int(mask.sum()))
         labels["home"] += ["home"] * int(nd["home"].sum())
         labels["victims"] += [f"victim site {n}" for n in nd["node"][nd["victim_site"]]]
     n = len(ticks)
-    log.send("world/graph/edges", ticks, [
-        *rr.LineStrips2D.columns(strips=strips).partition(lengths),
-        *rr.LineStrips2D.columns(radii=np.full(n, radius / 6, np.float32),
-                                 colors=np.full((n, 3), 150, np.uint8),
-                                 draw_order=np.full(n, 1.0, np.float32))])
+    log.send(
+        "world/graph/edges",
+        ticks,
+        [
+            *rr.LineStrips2D.columns(strips=strips).partition(lengths),
+            *rr.LineStrips2D.columns(
+                radii=np.full(n, radius / 6, np.float32),
+                colors=np.full((n, 3), 150, np.uint8),
+                draw_order=np.full(n, 1.0, np.float32),
+            ),
+        ],
+    )
     log.scalars("graph/edges", ticks, lengths)  # undirected edges per snapshot: damage over time
-    style = {"nodes": ((110, 110, 110), radius / 2.5), "home": ((30, 170, 60), radius * 2.2),
-             "victims": ((220, 40, 40), radius * 1.8)}
+    style = {
+        "nodes": ((110, 110, 110), radius / 2.5),
+        "home": ((30, 170, 60), radius * 2.2),
+        "victims": ((220, 40, 40), radius * 1.8),
+    }
     for name in ("nodes", "home", "victims"):
         color, r = style[name]
-        cols = [*rr.Points2D.columns(positions=np.concatenate(pts[name]).reshape(-1, 2))
-                .partition(counts[name])]
+        cols = [
+            *rr.Points2D.columns(positions=np.concatenate(pts[name]).reshape(-1, 2)).partition(
+                counts[name]
+            )
+        ]
         if name != "nodes":
             cols += [*rr.Points2D.columns(labels=labels[name]).partition(counts[name])]
-        cols += [*rr.Points2D.columns(radii=np.full(n, r, np.float32),
-                                      colors=np.tile(np.array(color, np.uint8), (n, 1)),
-                                      draw_order=np.full(n, 2.0, np.float32))]
+        cols += [
+            *rr.Points2D.columns(
+                radii=np.full(n, r, np.float32),
+                colors=np.tile(np.array(color, np.uint8), (n, 1)),
+                draw_order=np.full(n, 2.0, np.float32),
+            )
+        ]
         log.send(f"world/graph/{name}", ticks, cols)
     return nodes, radius
 
 
-def _node_positions(nodes: pd.DataFrame | None, ticks: np.ndarray,
-                    node: np.ndarray) -> np.ndarray:
+def _node_positions(nodes: pd.DataFrame | None, ticks: np.ndarray, node: np.ndarray) -> np.ndarray:
     """Position of each (tick, node) in the graph snapshot in force at that tick."""
     out = np.full((len(ticks), 2), np.nan)
     if nodes is None:
@@ -185,8 +229,10 @@ def _node_positions(nodes: pd.DataFrame | None, ticks: np.ndarray,
 
 def _robots(log: _Logger, run: Run, nodes: pd.DataFrame | None, radius: float) -> None:
     rr = log.rr
-    states = {int(df["swarm"].iloc[0]) if df["swarm"].nunique() == 1 else -1: df
-              for _, df in _frames(run, "edlc.SwarmState")}
+    states = {
+        int(df["swarm"].iloc[0]) if df["swarm"].nunique() == 1 else -1: df
+        for _, df in _frames(run, "edlc.SwarmState")
+    }
     if -1 in states:  # several swarms on one topic: split by swarm
         mixed = states.pop(-1)
         states.update({int(s): g for s, g in mixed.groupby("swarm")})
@@ -202,8 +248,11 @@ def _robots(log: _Logger, run: Run, nodes: pd.DataFrame | None, radius: float) -
         if swarm in poses:
             df = poses[swarm][["tick", "robot", "x", "y"]]
             if state is not None:
-                df = df.merge(state[["tick", "robot", "teacher", "carrying"]],
-                              on=["tick", "robot"], how="left")
+                df = df.merge(
+                    state[["tick", "robot", "teacher", "carrying"]],
+                    on=["tick", "robot"],
+                    how="left",
+                )
         else:
             df = state.copy()  # type: ignore[union-attr]
             if "x" not in df or df["x"].isna().all():
@@ -211,22 +260,37 @@ def _robots(log: _Logger, run: Run, nodes: pd.DataFrame | None, radius: float) -
                 df["x"], df["y"] = xy[:, 0], xy[:, 1]
         df = df.sort_values(["tick", "robot"], kind="stable")
         teacher = df["teacher"].fillna(-1).to_numpy() if "teacher" in df else np.full(len(df), -1)
-        carrying = (df["carrying"].to_numpy(dtype=bool, na_value=False) if "carrying" in df
-                    else np.zeros(len(df), bool))
+        carrying = (
+            df["carrying"].to_numpy(dtype=bool, na_value=False)
+            if "carrying" in df
+            else np.zeros(len(df), bool)
+        )
         ticks, counts = np.unique(df["tick"].to_numpy(), return_counts=True)
-        log.send(f"world/swarm{swarm}/robots", ticks, [
-            *rr.Points2D.columns(positions=df[["x", "y"]].to_numpy(np.float64),
-                                 class_ids=(teacher.astype(np.int64) + 1).astype(np.uint16),
-                                 radii=np.where(carrying, 2.0 * radius, radius).astype(np.float32)
-                                 ).partition(counts),
-            *rr.Points2D.columns(draw_order=np.full(len(ticks), 5.0, np.float32),
-                                 show_labels=np.zeros(len(ticks), bool))])
+        log.send(
+            f"world/swarm{swarm}/robots",
+            ticks,
+            [
+                *rr.Points2D.columns(
+                    positions=df[["x", "y"]].to_numpy(np.float64),
+                    class_ids=(teacher.astype(np.int64) + 1).astype(np.uint16),
+                    radii=np.where(carrying, 2.0 * radius, radius).astype(np.float32),
+                ).partition(counts),
+                *rr.Points2D.columns(
+                    draw_order=np.full(len(ticks), 5.0, np.float32),
+                    show_labels=np.zeros(len(ticks), bool),
+                ),
+            ],
+        )
         if state is None:
             continue
         g = state.groupby("tick")
         ticks = np.asarray(list(g.groups))
-        act = (state.groupby(["tick", "activity"]).size().unstack(fill_value=0)
-               .reindex(index=ticks, columns=range(len(ACTIVITY_NAMES)), fill_value=0))
+        act = (
+            state.groupby(["tick", "activity"])
+            .size()
+            .unstack(fill_value=0)
+            .reindex(index=ticks, columns=range(len(ACTIVITY_NAMES)), fill_value=0)
+        )
         for code, name in enumerate(ACTIVITY_NAMES):
             log.scalars(f"swarm{swarm}/activity/{name}", ticks, act[code].to_numpy())
             log.style(f"swarm{swarm}/activity/{name}", _ACTIVITY_COLORS[code], name)
@@ -251,16 +315,31 @@ def _episodes(log: _Logger, run: Run, names: list[str]) -> None:
 
 def _messages(log: _Logger, run: Run) -> None:
     for _, df in _frames(run, "edlc.TeacherMessages"):
-        texts = [f"{k} {s} -> {r}: entries {e}, corrupted {c}, dropped {d}, samples {n}"
-                 + (f", expected reward {x:.6g}, epsilon {eps:.3g}, "
-                    f"{'accepted' if a else 'rejected'}" if k == "plan" else "")
-                 for k, s, r, e, c, d, n, x, eps, a in zip(
-                     df["kind"], df["sender"], df["receiver"], df["entries"], df["corrupted"],
-                     df["dropped"], df["samples"], df["expected_reward"], df["epsilon"],
-                     df["accepted"], strict=True)]
+        texts = [
+            f"{k} {s} -> {r}: entries {e}, corrupted {c}, dropped {d}, samples {n}"
+            + (
+                f", expected reward {x:.6g}, epsilon {eps:.3g}, {'accepted' if a else 'rejected'}"
+                if k == "plan"
+                else ""
+            )
+            for k, s, r, e, c, d, n, x, eps, a in zip(
+                df["kind"],
+                df["sender"],
+                df["receiver"],
+                df["entries"],
+                df["corrupted"],
+                df["dropped"],
+                df["samples"],
+                df["expected_reward"],
+                df["epsilon"],
+                df["accepted"],
+                strict=True,
+            )
+        ]
         bad = (df["corrupted"].to_numpy() > 0) | (df["dropped"].to_numpy() > 0)
-        log.text("messages/log", df["tick"].to_numpy(), texts,
-                 ["WARN" if b else "INFO" for b in bad])
+        log.text(
+            "messages/log", df["tick"].to_numpy(), texts, ["WARN" if b else "INFO" for b in bad]
+        )
         counts = df.groupby(["tick", "kind"], observed=False).size().unstack(fill_value=0)
         for kind in counts.columns:
             log.scalars(f"messages/count/{kind}", counts.index.to_numpy(), counts[kind].to_numpy())
@@ -268,13 +347,17 @@ def _messages(log: _Logger, run: Run) -> None:
 
 def _texts(log: _Logger, run: Run) -> None:
     for _, df in _frames(run, "edlc.WorldEvent"):
-        log.text("events", df["tick"].to_numpy(), [str(t) for t in df["text"]],
-                 ["WARN"] * len(df))
+        log.text("events", df["tick"].to_numpy(), [str(t) for t in df["text"]], ["WARN"] * len(df))
     for _, df in _frames(run, "foxglove.Log"):
-        texts = [f"[{n}] {m}" if n else str(m) for n, m in zip(df["name"], df["message"],
-                                                                 strict=True)]
-        log.text("log", df["tick"].to_numpy(), texts,
-                 [_LEVELS.get(str(lv), "INFO") for lv in df["level"]])
+        texts = [
+            f"[{n}] {m}" if n else str(m) for n, m in zip(df["name"], df["message"], strict=True)
+        ]
+        log.text(
+            "log",
+            df["tick"].to_numpy(),
+            texts,
+            [_LEVELS.get(str(lv), "INFO") for lv in df["level"]],
+        )
 
 
 def _trace(log: _Logger, run: Run) -> None:
@@ -303,11 +386,19 @@ def log_run(run: Run, rec: Any, *, carry_graph: bool = True) -> dict[str, int]:
 
     log = _Logger(rec, run.dt_ns)
     names = teacher_names(run)
-    n = max(len(names), 1 + max([int(df["teacher"].max())
-                                 for _, df in _frames(run, "edlc.SwarmState")] or [-1]))
+    n = max(
+        len(names),
+        1 + max([int(df["teacher"].max()) for _, df in _frames(run, "edlc.SwarmState")] or [-1]),
+    )
     infos = [rr.AnnotationInfo(id=0, label="no teacher", color=(160, 160, 160))]
-    infos += [rr.AnnotationInfo(id=i + 1, label=names[i] if i < len(names) else f"teacher {i}",
-                                color=_PALETTE[i % len(_PALETTE)]) for i in range(n)]
+    infos += [
+        rr.AnnotationInfo(
+            id=i + 1,
+            label=names[i] if i < len(names) else f"teacher {i}",
+            color=_PALETTE[i % len(_PALETTE)],
+        )
+        for i in range(n)
+    ]
     rec.log("world", rr.AnnotationContext(infos), static=True)
     nodes, radius = _graph(log, run, carry_graph)
     _robots(log, run, nodes, radius)

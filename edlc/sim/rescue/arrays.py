@@ -97,6 +97,11 @@ class TickRandom:
     """
 
     PURPOSES = ("locate", "retarget", "retarget_pick", "explore", "explore_pick")
+    locate: np.ndarray
+    retarget: np.ndarray
+    retarget_pick: np.ndarray
+    explore: np.ndarray
+    explore_pick: np.ndarray
 
     def __init__(self, rng: np.random.Generator, n: int) -> None:
         self._rng = rng

@@ -8,11 +8,11 @@ brings its own ``go``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from edlc.sim.rescue.leaves import RescueSwarm, shaped_go
 from edlc.sim.rescue.reference import REFERENCE_LEAVES
-from edlc.xbt.leaves import LeafRegistry
+from edlc.xbt.leaves import LeafKind, LeafRegistry
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from collections.abc import Callable
@@ -50,13 +50,20 @@ def leaf_registry(go: GoLeaves | None = None) -> LeafRegistry:
             is then the batched shaping of that ``go`` only (no reference form).
     """
     reg = LeafRegistry()
-    for (kind, name), ref in REFERENCE_LEAVES.items():
+    for (kind_name, name), ref in REFERENCE_LEAVES.items():
+        kind = cast(LeafKind, kind_name)
         if go is not None and name in ("go", "go_learn"):
             continue
         if name == "current_node":
             reg.add(kind, name, ref, batched=_current_node, doc=_CURRENT_NODE_DOC)
         else:
-            reg.add(kind, name, ref, batched=_batched(name), doc=getattr(RescueSwarm, name).__doc__)
+            reg.add(
+                kind,
+                name,
+                ref,
+                batched=_batched(name),
+                doc=getattr(RescueSwarm, name).__doc__ or "",
+            )
     if go is not None:
         go_batched, go_reference = go
         reg.add("action", "go", go_reference, batched=go_batched)
@@ -64,5 +71,5 @@ def leaf_registry(go: GoLeaves | None = None) -> LeafRegistry:
         def go_learn(ctx: RescueSwarm, agents: np.ndarray, dst: np.ndarray) -> Any:
             return shaped_go(ctx, agents, dst, go_batched)
 
-        reg.add("action", "go_learn", batched=go_learn, doc=RescueSwarm.go_learn.__doc__)
+        reg.add("action", "go_learn", batched=go_learn, doc=RescueSwarm.go_learn.__doc__ or "")
     return reg

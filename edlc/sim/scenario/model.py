@@ -81,8 +81,9 @@ class StudentParams(_Model):
     report_all: bool = Field(False, description="hand samples to every teacher")
     explore: bool = Field(True, description="deliberate exploration with the teacher's epsilon")
     controller: Literal["plan", "q"] = Field(
-        "plan", description="plan: follow the teacher's next hops; q: RL(Q) move node (individual "
-        "learning, seeded from the teacher's plan)"
+        "plan",
+        description="plan: follow the teacher's next hops; q: RL(Q) move node (individual "
+        "learning, seeded from the teacher's plan)",
     )
 
 

@@ -132,7 +132,7 @@ class BodySpace:
         rec = np.frombuffer(self._get.float_buf(), dtype=np.complex128)
         return rec[: self.n].copy() if self.identity else rec[self.rows]
 
-    def stage(self, robots: np.ndarray, v: np.ndarray) -> None:
+    def stage(self, robots: np.ndarray, v: np.ndarray | complex) -> None:
         """Stage complex velocities ``v`` for ``robots`` (applied at the next :meth:`step`)."""
         self.staged[robots if self.identity else self.rows[robots]] = v
 

@@ -25,7 +25,7 @@ from edlc.xbt.nodes import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-DATASETS = ROOT / "datasets" / "xbt"
+DATASETS = ROOT / "edlc" / "data" / "xbt"  # the bundled designs (the only copy)
 RESCUE_ACTIONS = (
     "drop_off",
     "go",
@@ -52,7 +52,7 @@ def rescue_names() -> LeafRegistry:
 
 @pytest.mark.parametrize("name", ["rescue.json", "rescue.toml", "rescue-q.json"])
 def test_rescue_trees_check_clean(name: str) -> None:
-    tree = load(DATASETS / name)
+    tree = load((ROOT / "datasets" / "xbt" if name.endswith(".toml") else DATASETS) / name)
     assert check(tree) == []
     assert check(tree, rescue_names()) == []
 

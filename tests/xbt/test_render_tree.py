@@ -34,6 +34,7 @@ from edlc.xbt.nodes import (
 from edlc.xbt.render import FORMATS, render, render_dot, render_mermaid, render_scel, render_text
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets" / "xbt"
+BUNDLED = Path(__file__).resolve().parents[2] / "edlc" / "data" / "xbt"
 
 RESCUE_TEXT = """\
 choice                                                rescue-robot
@@ -78,7 +79,7 @@ choice "rescue-robot"
 
 @pytest.fixture(scope="module")
 def rescue():
-    return load(DATASETS / "rescue.json")
+    return load(BUNDLED / "rescue.json")
 
 
 def test_text_snapshot_of_rescue_tree(rescue) -> None:

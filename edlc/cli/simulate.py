@@ -65,8 +65,8 @@ def simulate(
         typer.Option(
             "--teacher",
             "-t",
-            help="Teacher(s): oracle, dp, or NAME@VERSION from the "
-            "registry; a comma list or repeated runs one swarm per teacher.",
+            help="Teacher(s): oracle, dp, dp-black, dp-red, braggart (see below), or "
+            "NAME@VERSION from the registry; a comma list or repeated runs one swarm per teacher.",
         ),
     ] = None,
     mix: Annotated[bool, typer.Option(help="One swarm choosing among all teachers.")] = False,
@@ -117,10 +117,23 @@ def simulate(
     """Run a scenario with a swarm and its teachers, and record every tick to MCAP.
 
     Examples:
-      edlc simulate                                   # paper-static, 50 robots, DP teacher
-      edlc simulate -s paper-catastrophic -t oracle,dp
+      edlc simulate                        # paper-static, 50 robots, dp
+      edlc simulate -s paper-catastrophic -t oracle,dp-red,dp-black
       edlc simulate -s small --episodes 3 -o runs/try.mcap
-      edlc simulate --world physics --robots 50 --episodes 10   # pymunk bodies
+      edlc simulate --world physics --robots 50 --episodes 10
+      edlc simulate -s paper-gradual -t dp-red,dp-black --mix
+
+    Teachers (docs/teachers.md):
+      oracle    the true map, epsilon 0, never learns (stale after damage)
+      dp        the original code's DP teacher, exactly: eps <- min(0.8,
+                25 eps ratio^0.6), ratio infinite on any failure or new
+                edge, pinned at 0.01 once reached
+      dp-black  the paper's black teacher, eager to exploit: eps <-
+                clip(3 eps err^0.6, 0.01, 0.8) on the bounded plan error;
+                replans every 10 ticks (a deviation from the original)
+      dp-red    the paper's red teacher, explores on model error: eps <-
+                clip(10 eps err^0.6, 0.01, 0.8); replans per episode
+      braggart  the oracle's routes, promising 3x what they deliver
     """
     import json
 

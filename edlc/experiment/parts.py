@@ -215,6 +215,8 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
             retarget_p=sc.victims.retarget_p,
             failure_penalty=sc.failure_penalty,
             explore=sc.students.explore,
+            fallback=sc.students.fallback,
+            loop_guard=sc.students.loop_guard,
         )
         tracer = TickTracer(ids) if config.trace_xbt else None
         ticker: Engine = make_evaluator(

@@ -3,7 +3,10 @@
 A teacher lives at home. Students hand it their samples (:meth:`Teacher.learn`) whenever they
 visit, and take its current :meth:`Teacher.plan`. The run loop calls :meth:`Teacher.begin_episode`
 at the start of every episode (the teacher folds the samples received so far into its model,
-recomputes its plan and epsilon) and :meth:`Teacher.end_episode` at its end.
+recomputes its plan and epsilon) and :meth:`Teacher.end_episode` at its end, and
+:meth:`Teacher.begin_tick` at every tick (a teacher may replan within an episode). What a teacher
+promises a student (:meth:`Teacher.advertise`) comes from its plan, its exploration and what its
+students earned (:meth:`Teacher.observe_delivery`; see :mod:`edlc.teachers.advert`).
 ``state_dict`` / ``load_state_dict`` snapshot a teacher as a flat dict of numpy arrays and
 scalars (``np.savez``-friendly) for the registry. A :class:`TeacherSource` (the registry, or a
 recording's attached teachers) resolves ``name@version`` specs; it is passed down to
@@ -21,6 +24,7 @@ import numpy as np
 from edlc.errors import EdlcError
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples
+from edlc.teachers.advert import Advert
 from edlc.teachers.plan import Plan
 
 __all__ = ["Teacher", "TeacherError", "TeacherSource", "UpdateStats", "scalar"]
@@ -113,6 +117,18 @@ class Teacher(Protocol):
 
     def end_episode(self) -> None:
         """Hook at the end of an episode."""
+        ...
+
+    def begin_tick(self) -> bool:
+        """Hook at the start of every tick; ``True`` if the teacher made a new plan."""
+        ...
+
+    def advertise(self) -> Advert:
+        """What following the teacher is worth per delivery now (:mod:`edlc.teachers.advert`)."""
+        ...
+
+    def observe_delivery(self, damage: float, ticks: float) -> None:
+        """A student who followed the teacher delivered: its damage and ticks since the last."""
         ...
 
     def state_dict(self) -> dict[str, Any]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from edlc.sim.graph import NavGraph
+from edlc.teachers.advert import Advert
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import Plan
 
@@ -35,9 +36,19 @@ class BraggartTeacher(OracleTeacher):
 
     def _make_plan(self, episode: int) -> Plan:
         honest = super()._make_plan(episode)
+        self._honest_plan = honest
         return honest.replace(
             expected_reward=honest.expected_reward * self.promise,
             expected_damage=honest.expected_damage / self.promise,
+        )
+
+    def advertise(self) -> Advert:
+        """The honest advertisement, inflated by ``promise`` (reward up, damage and ticks down)."""
+        honest = self._advertiser.advert(self._honest_plan, 0.0)
+        return Advert(
+            honest.expected_reward * self.promise,
+            honest.expected_damage / self.promise,
+            honest.expected_ticks / self.promise,
         )
 
     def state_dict(self) -> dict[str, Any]:

@@ -26,15 +26,36 @@ import numpy as np
 from edlc import portable_math
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples, SamplesError
+from edlc.teachers.advert import Advert, Advertiser
 from edlc.teachers.base import TeacherError, UpdateStats, scalar
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
 
-__all__ = ["DPTeacher", "EpsilonSchedule", "FoldStats", "fold_samples", "prediction_error"]
+__all__ = [
+    "ERRORS",
+    "DPTeacher",
+    "EpsilonSchedule",
+    "FoldStats",
+    "fold_samples",
+    "prediction_error",
+]
+
+
+ERRORS = ("ratio", "plan")
+"""The model errors an :class:`EpsilonSchedule` can be driven by."""
 
 
 @dataclass(frozen=True)
 class EpsilonSchedule:
-    """The original epsilon rule: ``eps <- min(cap, k * eps * ratio ** a)`` at each episode start.
+    """The epsilon rule: ``eps <- min(cap, k * eps * error ** a)`` at each episode start.
+
+    ``error`` names the model error that drives it (see :class:`FoldStats`):
+
+    * ``"ratio"`` (the original): the update ratio, infinite on any failure or discovered edge,
+      so that any such report sends epsilon to ``cap``.
+    * ``"plan"``: the bounded plan error (relative cost deviations, plus one mean edge cost per
+      model edge reported missing, discovered edges not counted). ``k`` is then the teacher's eagerness: epsilon
+      falls when ``error < k ** (-1 / a)`` and rises otherwise, so a small ``k`` exploits a
+      freshly repaired model and a large ``k`` answers model errors with exploration.
 
     With ``pin_at_floor`` (the original): once ``eps <= floor`` at an episode start, epsilon is
     set to ``floor`` and stays there forever, whatever the error; a step may first undershoot the
@@ -43,13 +64,14 @@ class EpsilonSchedule:
 
     Attributes:
         k: Gain (original 25).
-        a: Exponent on the update ratio (original 0.6).
+        a: Exponent on the error (original 0.6).
         cap: Largest epsilon (original 0.8).
         floor: Smallest epsilon (original 0.01).
         initial: Epsilon before the first episode (original 0.999999999).
         pin_at_floor: Reproduce the original's pinning quirk.
-        max_rise: Eagerness to explore again (only without pinning): a rising step multiplies
-            epsilon by at most this factor per episode (``inf``: jump at once, up to ``cap``).
+        max_rise: Only without pinning: a rising step multiplies epsilon by at most this factor
+            per episode (``inf``: no limit).
+        error: ``"ratio"`` or ``"plan"`` (above).
     """
 
     k: float = 25.0
@@ -59,17 +81,22 @@ class EpsilonSchedule:
     initial: float = 0.999999999
     pin_at_floor: bool = True
     max_rise: float = float("inf")
+    error: str = "ratio"
 
-    def step(self, eps: float, ratio: float | None) -> float:
-        """Epsilon for the next episode given this update's ratio (``None``: no samples)."""
+    def __post_init__(self) -> None:
+        if self.error not in ERRORS:
+            raise ValueError(f"error must be one of {', '.join(ERRORS)}, not {self.error!r}")
+
+    def step(self, eps: float, error: float | None) -> float:
+        """Epsilon for the next episode given this update's error (``None``: no samples)."""
         if self.pin_at_floor and not eps > self.floor:
             return self.floor
-        if ratio is None or np.isnan(ratio):
+        if error is None or np.isnan(error):
             new = eps * eps
-        elif np.isinf(ratio):
+        elif np.isinf(error):
             new = self.cap
         else:
-            new = min(self.cap, self.k * eps * portable_math.power(ratio, self.a))
+            new = min(self.cap, self.k * eps * portable_math.power(error, self.a))
         if self.pin_at_floor:
             return new
         if new > eps:
@@ -79,7 +106,23 @@ class EpsilonSchedule:
 
 @dataclass(frozen=True)
 class FoldStats:
-    """Counts and the update ratio of one :func:`fold_samples` call."""
+    """Counts and the model errors of one :func:`fold_samples` call.
+
+    Attributes:
+        n_samples: Samples folded.
+        n_moves: Successful moves among them.
+        n_failures: Failures among them.
+        n_new_edges: Edges added to the model.
+        n_deleted_edges: Edges removed from the model.
+        ratio: The original update ratio ``moves_diff / moves_total``, ``inf`` if any failure or
+            move on an edge the model lacked is among the samples.
+        moves_diff: ``sum |sample - running mean before it|`` over the moves on edges the model
+            knew and kept (no failure of that edge among the samples).
+        moves_total: ``sum |running mean before it|`` over the same moves.
+        failure_cost: One mean model edge cost per model edge reported missing (failures on
+            edges the model had already dropped, e.g. from a student's older plan, are no error
+            of the model).
+    """
 
     n_samples: int
     n_moves: int
@@ -87,6 +130,23 @@ class FoldStats:
     n_new_edges: int
     n_deleted_edges: int
     ratio: float
+    moves_diff: float = 0.0
+    moves_total: float = 0.0
+    failure_cost: float = 0.0
+
+    @property
+    def plan_error(self) -> float:
+        """The bounded plan error: ``(moves_diff + failure_cost) / (moves_total + failure_cost)``.
+
+        Finite (0 when only discovered edges were reported, ``nan`` without samples).
+        """
+        if not self.n_samples:
+            return float("nan")
+        return _ratio(self.moves_diff + self.failure_cost, self.moves_total + self.failure_cost)
+
+
+_NEWER_SCHEDULE_FIELDS = frozenset({"error"})
+"""Schedule fields that older snapshots lack (their defaults are the old behaviour)."""
 
 
 def _check(graph: NavGraph, samples: Samples) -> None:
@@ -187,15 +247,23 @@ def fold_samples(
     mean_new = np.divide(sum_new, w_new, out=np.zeros(n_groups), where=w_new > 0)
 
     n_fail = int(np.count_nonzero(f))
+    # Moves on edges the model knew and kept: deviation from the running mean before each sample
+    # (cumulated deviations: exact samples give exactly 0).
+    counted = base[gid]
+    ek = np.maximum(e0, 0)[gid]
+    prior_w = np.where(counted, occurrences[ek] if m else 0.0, 0.0)
+    prior_m = np.where(counted, graph.cost[ek] if m else 0.0, 0.0)
+    dev = np.where(counted, s - prior_m, 0.0)
+    cs = np.cumsum(dev)
+    excl = cs - dev - (cs[starts] - dev[starts])[gid]
+    before = prior_m + excl / np.where(counted, prior_w + pos, 1.0)
+    moves_diff = float(np.abs(np.where(counted, s - before, 0.0)).sum())
+    moves_total = float(np.abs(np.where(counted, before, 0.0)).sum())
     if n_fail or not np.all(known):
         ratio = float("inf")
-    else:  # all moves on known edges: running mean before each sample
-        prior_w, prior_m = occurrences[e0][gid], graph.cost[e0][gid]
-        dev = s - prior_m  # cumulate deviations: exact samples give exactly 0
-        cs = np.cumsum(dev)
-        excl = cs - dev - (cs[starts] - dev[starts])[gid]
-        before = prior_m + excl / (prior_w + pos)
-        ratio = _ratio(np.abs(s - before).sum(), np.abs(before).sum())
+    else:
+        ratio = _ratio(moves_diff, moves_total)
+    mean_cost = float(graph.cost.mean()) if m else 0.0
 
     keep = np.ones(m, dtype=bool)
     keep[e0[known & ~final]] = False
@@ -218,6 +286,9 @@ def fold_samples(
         n_new_edges=int(np.count_nonzero(add)),
         n_deleted_edges=int(np.count_nonzero(known & ~final)),
         ratio=ratio,
+        moves_diff=moves_diff,
+        moves_total=moves_total,
+        failure_cost=int(np.count_nonzero(known & (last_fail >= 0))) * mean_cost,
     )
     return model, new_occ, stats
 
@@ -235,6 +306,9 @@ class DPTeacher:
             weight of the first sample of a discovered edge; the original's 1).
         targets: Plan targets; default ``[home, *sites]`` of the model.
         decision_ids: XBT node ids under which the next-hop table is filed.
+        replan_every: Also fold the samples received so far and replan every this many ticks
+            within an episode (``None``: only at episode starts, as the original). Epsilon still
+            changes only at episode starts, from the error of all the episode's folds.
     """
 
     def __init__(
@@ -248,9 +322,13 @@ class DPTeacher:
         initial_occurrences: float = 1.0,
         targets: Sequence[int] | np.ndarray | None = None,
         decision_ids: Sequence[str] = (DEFAULT_MOVE_NODE,),
+        replan_every: int | None = None,
     ) -> None:
+        if replan_every is not None and replan_every < 1:
+            raise ValueError("replan_every must be >= 1 (or None)")
         self._name = name
         self.schedule = schedule or EpsilonSchedule()
+        self.replan_every = replan_every
         self.pickup_reward = float(pickup_reward)
         self.dropoff_reward = float(dropoff_reward)
         self.initial_occurrences = float(initial_occurrences)
@@ -262,6 +340,9 @@ class DPTeacher:
         self._serial = 0
         self._pending: list[Samples] = []
         self._last: UpdateStats | None = None
+        self._folds: list[FoldStats] = []  # folds since the last epsilon step
+        self._episode_tick = 0
+        self._advertiser = Advertiser()
         self._plan = self._make_plan(episode=0)
 
     def _make_plan(self, episode: int) -> Plan:
@@ -289,7 +370,7 @@ class DPTeacher:
 
     @property
     def model_error(self) -> float:
-        """Update ratio of the last fold (``nan`` before any samples)."""
+        """The error that drove the last epsilon step (``nan`` before any samples)."""
         return float("nan") if self._last is None else self._last.model_error
 
     @property
@@ -321,29 +402,73 @@ class DPTeacher:
         if len(samples):
             self._pending.append(samples)
 
-    def begin_episode(self, episode: int) -> None:
-        """Fold pending samples, update epsilon, recompute the plan."""
+    def _fold_pending(self) -> int:
+        """Fold the pending samples into the model (kept for the episode's error); their count."""
         batch = Samples.concat(self._pending)
         self._pending = []
         self._model, self._occ, stats = fold_samples(
             self._model, self._occ, batch, initial_occurrences=self.initial_occurrences
         )
-        self._epsilon = self.schedule.step(self._epsilon, stats.ratio if len(batch) else None)
+        if len(batch):
+            self._folds.append(stats)
+        return len(batch)
+
+    def _episode_error(self) -> float | None:
+        """The error of the folds since the last epsilon step (``None``: there were no samples)."""
+        folds = self._folds
+        if not folds:
+            return None
+        diff = sum(f.moves_diff for f in folds)
+        total = sum(f.moves_total for f in folds)
+        if self.schedule.error == "plan":
+            failed = sum(f.failure_cost for f in folds)
+            return _ratio(diff + failed, total + failed)
+        if len(folds) == 1:
+            return folds[0].ratio
+        return float("inf") if any(np.isinf(f.ratio) for f in folds) else _ratio(diff, total)
+
+    def begin_episode(self, episode: int) -> None:
+        """Fold pending samples, update epsilon, recompute the plan."""
+        self._fold_pending()
+        error = self._episode_error()
+        folds, self._folds = self._folds, []
+        self._epsilon = self.schedule.step(self._epsilon, error)
         self._serial += 1
+        self._episode_tick = 0
         self._plan = self._make_plan(episode)
         self._last = UpdateStats(
             episode=int(episode),
-            n_samples=stats.n_samples,
-            n_moves=stats.n_moves,
-            n_failures=stats.n_failures,
-            n_new_edges=stats.n_new_edges,
-            n_deleted_edges=stats.n_deleted_edges,
-            model_error=stats.ratio,
+            n_samples=sum(f.n_samples for f in folds),
+            n_moves=sum(f.n_moves for f in folds),
+            n_failures=sum(f.n_failures for f in folds),
+            n_new_edges=sum(f.n_new_edges for f in folds),
+            n_deleted_edges=sum(f.n_deleted_edges for f in folds),
+            model_error=float("nan") if error is None else error,
             epsilon=self._epsilon,
         )
 
     def end_episode(self) -> None:
         """Nothing to do: the DP teacher updates at episode starts, as the original did."""
+
+    def begin_tick(self) -> bool:
+        """Replan within the episode every ``replan_every`` ticks (if samples came in)."""
+        tick = self._episode_tick
+        self._episode_tick += 1
+        every = self.replan_every
+        if every is None or tick == 0 or tick % every or not self._pending:
+            return False
+        self._fold_pending()
+        self._serial += 1
+        self._plan = self._make_plan(self._plan.episode)
+        return True
+
+    def advertise(self) -> Advert:
+        """What following this teacher is worth per delivery now (:mod:`edlc.teachers.advert`)."""
+        return self._advertiser.advert(self._plan, self._epsilon)
+
+    def observe_delivery(self, damage: float, ticks: float) -> None:
+        """A student who followed this teacher delivered (for :meth:`advertise`)."""
+        self._advertiser.earnings.observe(damage, ticks)
 
     def state_dict(self) -> dict[str, Any]:
         """Snapshot (flat dict of arrays and scalars)."""
@@ -360,7 +485,21 @@ class DPTeacher:
             "decision_ids": np.array(self.decision_ids, dtype=str),
             "targets": np.array(self._plan.targets),
             "occurrences": self._occ.copy(),
+            "replan_every": 0 if self.replan_every is None else self.replan_every,
+            "episode_tick": self._episode_tick,
+            "folds": np.array(
+                [
+                    [f.n_samples, f.n_moves, f.n_failures, f.n_new_edges, f.n_deleted_edges]
+                    for f in self._folds
+                ],
+                dtype=np.int64,
+            ).reshape(-1, 5),
+            "fold_errors": np.array(
+                [[f.ratio, f.moves_diff, f.moves_total, f.failure_cost] for f in self._folds],
+                dtype=np.float64,
+            ).reshape(-1, 4),
         }
+        state.update(self._advertiser.earnings.to_arrays())
         for f in fields(EpsilonSchedule):
             state[f"schedule.{f.name}"] = getattr(self.schedule, f.name)
         if self._last is not None:
@@ -376,8 +515,17 @@ class DPTeacher:
         try:
             self._name = str(scalar(state["name"]))
             self.schedule = EpsilonSchedule(
-                **{f.name: scalar(state[f"schedule.{f.name}"]) for f in fields(EpsilonSchedule)}
+                **{
+                    f.name: scalar(state[f"schedule.{f.name}"])
+                    for f in fields(EpsilonSchedule)
+                    if f"schedule.{f.name}" in state or f.name not in _NEWER_SCHEDULE_FIELDS
+                }
             )
+            every = int(scalar(state.get("replan_every", 0)))
+            self.replan_every = every or None
+            self._episode_tick = int(scalar(state.get("episode_tick", 0)))
+            counts = np.asarray(state.get("folds", np.zeros((0, 5))), dtype=np.int64)
+            errors = np.asarray(state.get("fold_errors", np.zeros((0, 4))), dtype=np.float64)
             self.pickup_reward = float(scalar(state["pickup_reward"]))
             self.dropoff_reward = float(scalar(state["dropoff_reward"]))
             self.initial_occurrences = float(scalar(state["initial_occurrences"]))
@@ -398,6 +546,14 @@ class DPTeacher:
             raise TeacherError(f"DP teacher snapshot lacks {exc.args[0]!r}") from None
         if self._occ.shape != (self._model.n_edges,):
             raise TeacherError("DP teacher snapshot: occurrences do not match the model edges")
+        if counts.shape[0] != errors.shape[0]:
+            raise TeacherError("DP teacher snapshot: folds and fold_errors do not match")
+        self._folds = [
+            FoldStats(*(int(x) for x in c), *(float(x) for x in e))
+            for c, e in zip(counts.reshape(-1, 5), errors.reshape(-1, 4), strict=True)
+        ]
         self._pending = [pending] if len(pending) else []
         self._last = UpdateStats(**last) if len(last) == len(fields(UpdateStats)) else None
+        self._advertiser = Advertiser()
+        self._advertiser.earnings.load_arrays(state)
         self._plan = self._make_plan(plan_episode)

@@ -9,6 +9,7 @@ and the run's seed, which is what makes a recording re-simulable.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from edlc.sim.graph import NavGraph
 from edlc.teachers.base import Teacher, TeacherError, TeacherSource
@@ -16,23 +17,61 @@ from edlc.teachers.braggart import BraggartTeacher
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
 
-__all__ = ["SCHEDULES", "TEACHER_KINDS", "build_teacher", "parse_teacher_list"]
+__all__ = [
+    "DP_PRESETS",
+    "SCHEDULES",
+    "TEACHER_KINDS",
+    "DPPreset",
+    "build_teacher",
+    "parse_teacher_list",
+]
+
+@dataclass(frozen=True)
+class DPPreset:
+    """A named DP teacher: its epsilon schedule and when it replans.
+
+    Attributes:
+        schedule: The epsilon rule (its eagerness to exploit).
+        replan_every: Replan within episodes every this many ticks (``None``: at episode starts).
+        summary: One line for ``--help`` and ``docs/``.
+    """
+
+    schedule: EpsilonSchedule
+    replan_every: int | None
+    summary: str
+
+
+DP_PRESETS: dict[str, DPPreset] = {
+    "dp": DPPreset(
+        EpsilonSchedule(),
+        None,
+        "the original code's DP teacher: eps <- min(0.8, 25 eps ratio^0.6) with the update "
+        "ratio (infinite on any failure or new edge), pinned at 0.01 once reached",
+    ),
+    "dp-black": DPPreset(
+        EpsilonSchedule(k=3.0, pin_at_floor=False, error="plan"),
+        10,
+        "the paper's black teacher, eager to exploit: eps <- clip(3 eps err^0.6, 0.01, 0.8) on "
+        "the bounded plan error, and it replans every 10 ticks (not in the original code)",
+    ),
+    "dp-red": DPPreset(
+        EpsilonSchedule(k=10.0, pin_at_floor=False, error="plan"),
+        None,
+        "the paper's red teacher, answers model error with exploration: "
+        "eps <- clip(10 eps err^0.6, 0.01, 0.8) on the bounded plan error",
+    ),
+}
+"""The DP teachers by name (see :class:`~edlc.teachers.dp.EpsilonSchedule`)."""
+
+SCHEDULES: dict[str, EpsilonSchedule] = {name: p.schedule for name, p in DP_PRESETS.items()}
+"""The epsilon schedule of each DP preset."""
 
 TEACHER_KINDS: dict[str, str] = {
     "oracle": "the true map, epsilon 0, never learns (goes stale after damage)",
-    "dp": "dynamic-programming teacher: imperfect map, learns from students' samples "
-    "(the original epsilon schedule, pinned at its floor once reached)",
-    "dp-black": "eager DP teacher: epsilon rises at once with new model error",
-    "dp-red": "cautious DP teacher: epsilon rises at most 3x per episode on new model error",
+    **{name: p.summary for name, p in DP_PRESETS.items()},
     "braggart": "static teacher with the oracle's routes that promises 3x the reward it delivers",
 }
-
-SCHEDULES: dict[str, EpsilonSchedule] = {
-    "dp": EpsilonSchedule(),
-    "dp-black": EpsilonSchedule(pin_at_floor=False),
-    "dp-red": EpsilonSchedule(pin_at_floor=False, max_rise=3.0),
-}
-"""The eagerness presets of the DP teachers (see :class:`~edlc.teachers.dp.EpsilonSchedule`)."""
+"""Every built-in teacher kind with a one-line description."""
 
 
 def parse_teacher_list(values: Sequence[str]) -> list[str]:
@@ -83,11 +122,13 @@ def build_teacher(
             dropoff_reward=dropoff_reward,
             decision_ids=decisions,
         )
-    if spec in SCHEDULES:
+    if spec in DP_PRESETS:
+        preset = DP_PRESETS[spec]
         return DPTeacher(
             teacher_map,
             name=spec,
-            schedule=SCHEDULES[spec],
+            schedule=preset.schedule,
+            replan_every=preset.replan_every,
             pickup_reward=pickup_reward,
             dropoff_reward=dropoff_reward,
             decision_ids=decisions,

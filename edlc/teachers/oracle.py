@@ -15,6 +15,7 @@ import numpy as np
 
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples
+from edlc.teachers.advert import Advert, Advertiser
 from edlc.teachers.base import TeacherError, UpdateStats, scalar
 from edlc.teachers.dp import prediction_error
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
@@ -53,6 +54,7 @@ class OracleTeacher:
         self._serial = 0
         self._pending: list[Samples] = []
         self._last: UpdateStats | None = None
+        self._advertiser = Advertiser()
         self._plan = self._make_plan(episode=0)
 
     def _make_plan(self, episode: int) -> Plan:
@@ -120,6 +122,18 @@ class OracleTeacher:
     def end_episode(self) -> None:
         """Nothing to do."""
 
+    def begin_tick(self) -> bool:
+        """Nothing to do: the plan changes only when :meth:`tell` is called."""
+        return False
+
+    def advertise(self) -> Advert:
+        """What following the oracle is worth per delivery (:mod:`edlc.teachers.advert`)."""
+        return self._advertiser.advert(self._plan, 0.0)
+
+    def observe_delivery(self, damage: float, ticks: float) -> None:
+        """A student who followed the oracle delivered (for :meth:`advertise`)."""
+        self._advertiser.earnings.observe(damage, ticks)
+
     def tell(self, world: NavGraph, episode: int | None = None) -> None:
         """Give the oracle the (new) true map and recompute its plan.
 
@@ -147,6 +161,7 @@ class OracleTeacher:
             "targets": np.array(self._plan.targets),
         }
         state.update(self._model.to_arrays("model."))
+        state.update(self._advertiser.earnings.to_arrays())
         return state
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -168,4 +183,6 @@ class OracleTeacher:
             raise TeacherError(f"oracle snapshot lacks {exc.args[0]!r}") from None
         self._pending = []
         self._last = None
+        self._advertiser = Advertiser()
+        self._advertiser.earnings.load_arrays(state)
         self._plan = self._make_plan(episode)

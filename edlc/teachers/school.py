@@ -13,7 +13,9 @@ so everything between them passes here and is logged as messages for ``/messages
   choose: students always accept.
 
 **Choosing a teacher** (several teachers): teacher ``t`` with probability proportional to
-``trust[t] * max(expected_reward[t], 1)``. With **crossover** the choice is made per decision group
+``trust[t] * rate[t]``, where ``rate`` is the reward per tick the teacher advertises now
+(:meth:`~edlc.teachers.advert.Advert.rate`: its plan's round trip slowed by its exploration, moved
+toward what its students reported at their deliveries; see :mod:`edlc.teachers.advert`). With **crossover** the choice is made per decision group
 (the two ``move`` nodes of the rescue XBT: toward home and toward the victim sites), so a student
 may navigate home with one teacher's table and to the sites with another's.
 
@@ -22,7 +24,9 @@ decisions the student used since its last delivery,
 ``trust <- trust * (reward + 1) / (promised + 1) * (expected_damage + 1) / (damage + 1)``, where
 ``reward`` (pick-up + drop-off) and ``damage`` (movement cost) are what the student got since its
 last delivery and ``promised = expected_reward + expected_damage`` and ``expected_damage`` are the
-plan's promises for one delivery. Trust is relative, in two ways. (1) Each student judges a
+plan's promises for one delivery (the model's round trip: trust asks whether the teacher's map
+holds). At each delivery the school also reports the trip's damage and ticks to every teacher
+followed (:meth:`~edlc.teachers.base.Teacher.observe_delivery`). Trust is relative, in two ways. (1) Each student judges a
 factor against its own experience: trust is multiplied by ``factor / baseline`` where
 ``log(baseline)`` is the running mean (rate 0.3) of the student's log factors over all its
 deliveries, so an honest teacher whose plans cost what plans usually cost keeps its trust, and
@@ -35,7 +39,8 @@ accepted) and the others keep their ratio to it (kept above ``1e-3``).
 Plans live in a :class:`PlanBook` (students hold slot numbers; tables are shared unless the channel
 changed them). A teacher's exploration rate is broadcast: students use the *current* epsilon of
 the teacher whose decisions they follow (as in the original code), while tables change only at
-home visits.
+home visits. A teacher may replan within an episode (:meth:`~edlc.teachers.base.Teacher.begin_tick`):
+its new plan is published at once and taken at the students' next home visits.
 """
 
 from __future__ import annotations
@@ -59,6 +64,8 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 __all__ = ["TRUST_RANGE", "MessageKind", "MessageLog", "PlanBook", "School"]
 
 TRUST_RANGE = (1e-3, 1e3)
+_MIN_RATE = 1e-6
+"""Weight floor of a teacher whose advertisement promises nothing (no site reachable)."""
 BASELINE_RATE = 0.3
 """Rate of the running mean of a student's log trust factors (its own baseline)."""
 
@@ -154,6 +161,7 @@ class School:
         self.used = np.zeros((n_students, n_t), bool)
         self.baseline = np.full(n_students, np.nan)  # running mean of log trust factors
         self.promised = np.zeros((n_students, n_t, 2), np.float64)
+        self.last_delivery = np.zeros(n_students, np.int64)  # tick of each student's last one
         self.offered = np.zeros(n_t, np.int64)
         self.accepted = np.zeros(n_t, np.int64)
         self.messages = MessageLog.empty()
@@ -172,6 +180,10 @@ class School:
         self.messages.clear()
         self.handed.clear()
         self._rng.random(out=self._u)
+        for t, teacher in enumerate(self.teachers):
+            if teacher.begin_tick():  # replanned within the episode: publish the new plan
+                self.current[t] = self.book.add(teacher.plan())
+                self.live_epsilon[t] = teacher.epsilon
 
     def begin_episode(self, episode: int, swarm: _Students) -> None:
         """Let every teacher update (fold samples, recompute), then publish the new plans."""
@@ -280,9 +292,8 @@ class School:
     def _pick(self, r: int, u: float) -> int:
         if len(self.teachers) == 1:
             return 0
-        weights = self.trust[r] * np.maximum(
-            [self.book.plans[s].expected_reward for s in self.current], 1.0
-        )
+        rates = [teacher.advertise().rate for teacher in self.teachers]
+        weights = self.trust[r] * np.maximum(rates, _MIN_RATE)
         cdf = np.cumsum(weights)
         return int(min(np.searchsorted(cdf, u * cdf[-1], side="right"), len(cdf) - 1))
 
@@ -335,7 +346,7 @@ class School:
             entries=entries,
             corrupted=corrupted,
             dropped=dropped,
-            expected_reward=float(plan.expected_reward),
+            expected_reward=float(self.teachers[t].advertise().expected_reward),
             epsilon=float(self.live_epsilon[t]),
             accepted=accepted,
             node=node,
@@ -346,7 +357,10 @@ class School:
         lo, hi = TRUST_RANGE
         for r in robots.tolist():
             reward, damage = float(arrays.delivered[r]), float(arrays.damage[r])
+            ticks = self.tick - int(self.last_delivery[r])
+            self.last_delivery[r] = self.tick
             for t in np.flatnonzero(self.used[r]).tolist():
+                self.teachers[t].observe_delivery(damage, ticks)
                 expected_reward, expected_damage = self.promised[r, t].tolist()
                 promised = expected_reward + expected_damage
                 factor = (reward + 1) / (promised + 1) * (expected_damage + 1) / (damage + 1)

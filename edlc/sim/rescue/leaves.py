@@ -19,16 +19,17 @@ Robot rules (design §5; the original code, see ``docs/original-experiment.md``)
   victim-site target, and otherwise with probability ``retarget_p``.
 * ``candidate_edges`` (the ``move`` external choice): the plan's next hop toward the target first,
   then the other real out-edges in table order; with the plan's epsilon the first real candidate
-  is swapped with a uniformly random real one, itself included (exploration; the original swapped
-  with a random *other* one, which at epsilon ~1 can never take the planned hop - a robot whose
-  home has one neighbour then never gets home). ``go(v)`` crosses edge ``node -> v`` if
+  is swapped with a uniformly random real one, itself included (exploration, as the original's
+  ``epsilon_greedy_child_fun``). ``go(v)`` crosses edge ``node -> v`` if
   it exists (reward ``-cost``; a move sample), else fails: a failure sample (``failure_penalty``)
-  goes to the teacher, the robot is not charged, and the next candidate is tried - a uniformly
-  random real edge (the original took the first in table order, which can trap a robot that does
-  not explore in a cycle between the missing hop and that fallback). One edge per tick.
-* Loop guard: a hop back into the nodes the robot left since its target last changed (except on a
-  round trip at the target) is a loop no consistent table makes - a mutation from the noisy
-  channel - so the robot distrusts it and takes a random real edge.
+  goes to the teacher, the robot is not charged, and the next candidate is tried. With
+  ``fallback = "random"`` (the default) that is a uniformly random real edge; with ``"first"`` it
+  is the first real edge in table order, as in the original, which can trap a robot that does not
+  explore in a cycle between the missing hop and that fallback. One edge per tick.
+* Loop guard (``loop_guard``, on by default; the original has none): a hop back into the nodes the
+  robot left since its target last changed (except on a round trip at the target) is a loop no
+  consistent table makes - a mutation from the noisy channel, or a stale table after damage - so
+  the robot distrusts it and takes a random real edge.
 
 Moving is the world's job: the graph world crosses an edge in one tick; the physics world
 (:mod:`edlc.sim.worlds.physics`) registers its own ``go`` that stays RUNNING while the body drives.
@@ -54,11 +55,14 @@ from edlc.sim.rescue.arrays import (
 from edlc.sim.rescue.reference import RobotView
 from edlc.xbt.nodes import Status
 
+FALLBACKS = ("random", "first")
+"""What a robot does after a planned hop that is not a real edge (``students.fallback``)."""
+
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.rescue.home import Home
     from edlc.sim.worlds.base import World
 
-__all__ = ["Batch", "GoBatched", "RescueSwarm", "shaped_go"]
+__all__ = ["FALLBACKS", "Batch", "GoBatched", "RescueSwarm", "shaped_go"]
 
 Batch = tuple[np.ndarray, np.ndarray]
 """What a batched action returns: ``(status: int8[k], reward: float64[k])``."""
@@ -88,6 +92,10 @@ class RescueSwarm:
         failure_penalty: Cost of a failure sample (reported to the teacher, not charged).
         explore: Deliberate exploration with the teacher's epsilon (off: only channel noise
             varies the plans).
+        fallback: After a planned hop that is not a real edge: ``"random"`` takes a uniformly
+            random real edge, ``"first"`` the first real edge in table order (the original).
+        loop_guard: Distrust a planned hop back into the robot's recent nodes (off: the
+            original, which follows every entry).
     """
 
     def __init__(
@@ -103,7 +111,11 @@ class RescueSwarm:
         retarget_p: float = 0.1,
         failure_penalty: float = 100.0,
         explore: bool = True,
+        fallback: str = "random",
+        loop_guard: bool = True,
     ) -> None:
+        if fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, not {fallback!r}")
         self.world = world
         self.school = school
         self.arrays = SwarmArrays.create(n_robots, int(world.graph.home))
@@ -116,6 +128,8 @@ class RescueSwarm:
         self.retarget_p = float(retarget_p)
         self.failure_penalty = float(failure_penalty)
         self.explore = bool(explore)
+        self.random_fallback = fallback == "random"
+        self.loop_guard = bool(loop_guard)
         self.tick = 0
         self.is_virtual = False
 
@@ -184,6 +198,8 @@ class RescueSwarm:
         a site would wander off.
         """
         hop = self._next_hop(agents)
+        if not self.loop_guard:
+            return hop, np.zeros(agents.size, bool)
         recent = self.arrays.recent[agents]
         goal = self.world.targets[np.maximum(self.arrays.target[agents], 0)]
         loop = (recent == hop[:, None]).any(axis=1) & (hop >= 0)
@@ -282,8 +298,9 @@ class RescueSwarm:
         # Exploration swaps the first real candidate with a uniformly random real one (possibly
         # itself); a fake hop stays first, so its failure is always reported, as in the original.
         real = lens - fake
-        # A fake hop (it will fail) or a loop makes the robot pick a random real edge.
-        forced = loop | fake
+        # A loop, or a fake hop (it will fail) with the random fallback, makes the robot pick a
+        # random real edge; with the "first" fallback the first real edge in table order follows.
+        forced = (loop | fake) if self.random_fallback else loop
         explore = ((self.random.explore[agents] < self._epsilon(agents)) | forced) & (real > 1)
         if explore.any():
             j = np.flatnonzero(explore)

@@ -45,6 +45,8 @@ class RescueState(Protocol):
     tick: int
     is_virtual: bool
     explore: bool
+    random_fallback: bool
+    loop_guard: bool
     locate_p: float
     pickup_reward: float
     dropoff_reward: float
@@ -112,6 +114,8 @@ def _planned_hop(s: RobotView) -> tuple[int, bool]:
     node, target = int(w.arrays.node[i]), int(w.arrays.target[i])
     plan = int(w.arrays.plan[i, _group(target)])
     hop = w.school.next_hop_one(plan, target, node)
+    if not w.loop_guard:
+        return hop, False
     recent = [int(v) for v in w.arrays.recent[i]]
     goal = int(w.world.targets[max(target, 0)])
     loop = hop >= 0 and hop in recent and node != goal and goal not in recent
@@ -216,9 +220,10 @@ def target_victim(s: RobotView) -> float:
 def candidate_edges(s: RobotView) -> list[int]:
     """The plan's next hop, then the other real out-neighbours; exploration may swap the first.
 
-    With the teacher's epsilon (or always, after a loop or when the planned hop is not a real
-    edge) the first real candidate is swapped with a uniformly random real one, itself included.
-    A planned hop that is not a real edge stays first (its failure is reported to the teacher).
+    With the teacher's epsilon (or always, after a loop or, with the random fallback, when the
+    planned hop is not a real edge) the first real candidate is swapped with a uniformly random
+    real one, itself included. A planned hop that is not a real edge stays first (its failure is
+    reported to the teacher).
     """
     w = s.swarm
     graph = w.world.graph
@@ -230,7 +235,8 @@ def candidate_edges(s: RobotView) -> list[int]:
         real.remove(hop)
         real.insert(0, hop)
     fake = hop >= 0 and hop not in real
-    explore = float(w.random.explore[s.i]) < _epsilon(s) or loop or fake
+    forced = loop or (fake and w.random_fallback)
+    explore = float(w.random.explore[s.i]) < _epsilon(s) or forced
     if len(real) > 1 and explore:
         other = min(int(float(w.random.explore_pick[s.i]) * len(real)), len(real) - 1)
         real[0], real[other] = real[other], real[0]

@@ -80,6 +80,16 @@ class StudentParams(_Model):
     crossover: bool = Field(False, description="a teacher per decision node (move node)")
     report_all: bool = Field(False, description="hand samples to every teacher")
     explore: bool = Field(True, description="deliberate exploration with the teacher's epsilon")
+    fallback: Literal["random", "first"] = Field(
+        "random",
+        description="after a planned hop that is not a real edge: random: a uniformly random "
+        "real edge; first: the first real edge in table order (the original code)",
+    )
+    loop_guard: bool = Field(
+        True,
+        description="distrust a planned hop back into the robot's recent nodes (off: the "
+        "original code, which follows every table entry)",
+    )
     controller: Literal["plan", "q"] = Field(
         "plan",
         description="plan: follow the teacher's next hops; q: RL(Q) move node (individual "

@@ -43,12 +43,12 @@ class BraggartTeacher(OracleTeacher):
         )
 
     def advertise(self) -> Advert:
-        """The honest advertisement, inflated by ``promise`` (reward up, damage and ticks down)."""
+        """The honest advertisement, inflated by ``promise`` (reward up, damage down)."""
         honest = self._advertiser.advert(self._honest_plan, 0.0)
         return Advert(
             honest.expected_reward * self.promise,
             honest.expected_damage / self.promise,
-            honest.expected_ticks / self.promise,
+            honest.expected_ticks,
         )
 
     def state_dict(self) -> dict[str, Any]:

@@ -25,8 +25,9 @@ decisions the student used since its last delivery,
 ``reward`` (pick-up + drop-off) and ``damage`` (movement cost) are what the student got since its
 last delivery and ``promised = expected_reward + expected_damage`` and ``expected_damage`` are the
 plan's promises for one delivery (the model's round trip: trust asks whether the teacher's map
-holds). At each delivery the school also reports the trip's damage and ticks to every teacher
-followed (:meth:`~edlc.teachers.base.Teacher.observe_delivery`). Trust is relative, in two ways. (1) Each student judges a
+holds). The school also reports each delivery's damage and ticks to every teacher followed
+(:meth:`~edlc.teachers.base.Teacher.observe_delivery`), at the start of the next tick and in robot
+order, so that all students of a tick see the same advertisements in every engine. Trust is relative, in two ways. (1) Each student judges a
 factor against its own experience: trust is multiplied by ``factor / baseline`` where
 ``log(baseline)`` is the running mean (rate 0.3) of the student's log factors over all its
 deliveries, so an honest teacher whose plans cost what plans usually cost keeps its trust, and
@@ -162,6 +163,7 @@ class School:
         self.baseline = np.full(n_students, np.nan)  # running mean of log trust factors
         self.promised = np.zeros((n_students, n_t, 2), np.float64)
         self.last_delivery = np.zeros(n_students, np.int64)  # tick of each student's last one
+        self._observed: list[tuple[int, int, float, int]] = []  # (robot, teacher, damage, ticks)
         self.offered = np.zeros(n_t, np.int64)
         self.accepted = np.zeros(n_t, np.int64)
         self.messages = MessageLog.empty()
@@ -180,6 +182,11 @@ class School:
         self.messages.clear()
         self.handed.clear()
         self._rng.random(out=self._u)
+        # Last tick's deliveries reach the teachers now, in robot order: within a tick every
+        # student sees the same advertisements, whatever order the engine ticked them in.
+        for r, t, damage, ticks in sorted(self._observed, key=lambda o: o[0]):
+            self.teachers[t].observe_delivery(damage, ticks)
+        self._observed.clear()
         for t, teacher in enumerate(self.teachers):
             if teacher.begin_tick():  # replanned within the episode: publish the new plan
                 self.current[t] = self.book.add(teacher.plan())
@@ -360,7 +367,7 @@ class School:
             ticks = self.tick - int(self.last_delivery[r])
             self.last_delivery[r] = self.tick
             for t in np.flatnonzero(self.used[r]).tolist():
-                self.teachers[t].observe_delivery(damage, ticks)
+                self._observed.append((r, t, damage, ticks))
                 expected_reward, expected_damage = self.promised[r, t].tolist()
                 promised = expected_reward + expected_damage
                 factor = (reward + 1) / (promised + 1) * (expected_damage + 1) / (damage + 1)

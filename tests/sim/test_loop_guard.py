@@ -154,3 +154,13 @@ def test_a_whole_oracle_run_never_triggers_the_guard(world: str) -> None:
     sim.worlds[0].after_tick = check
     sim.play(None, None)
     assert checked["ticks"] == sc.episodes * sc.ticks and checked["moves"] > 0
+
+
+@engines
+def test_without_the_guard_the_two_cycle_is_a_trap(engine: str) -> None:
+    """``students.loop_guard = false`` (the original code): the mutated table is followed."""
+    rig = two_cycle_rig(engine, 20, loop_guard=False)
+    for k in range(12):
+        rig.step()
+        assert (rig.arrays.node == (4 if k % 2 == 0 else 3)).all()
+    assert not loops(rig).any()

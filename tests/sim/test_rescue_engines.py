@@ -110,10 +110,21 @@ def test_ticker_outputs_agree_tick_by_tick_on_the_small_world(kind: str) -> None
     seed=st.integers(0, 2**16),
     n=st.integers(1, 6),
     retarget=st.sampled_from([0.0, 0.1, 1.0]),
+    rules=st.sampled_from([("random", True), ("first", False), ("first", True), ("random", False)]),
 )
-def test_engines_agree_on_random_worlds(world, eps, seed, n, retarget) -> None:
+def test_engines_agree_on_random_worlds(world, eps, seed, n, retarget, rules) -> None:
     real, believed = world
-    rigs = build_pair(real, believed, n, seed, eps=eps, retarget_p=retarget)
+    fallback, loop_guard = rules
+    rigs = build_pair(
+        real,
+        believed,
+        n,
+        seed,
+        eps=eps,
+        retarget_p=retarget,
+        fallback=fallback,
+        loop_guard=loop_guard,
+    )
     play_both(rigs, episodes=2, ticks=12)
 
 

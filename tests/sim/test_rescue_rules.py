@@ -353,3 +353,20 @@ def test_one_real_edge_per_tick_and_rewards_add_up(world, engine, eps, seed, n) 
         assert np.allclose(real.edge_cost(src[~failed], dst[~failed]), cost[~failed])
         assert int((~failed).sum()) == int(moved.sum())
         assert int(failed.sum()) == int((step.kind == FAILURE).sum())
+
+
+@engines
+def test_first_fallback_takes_the_first_real_edge_in_table_order(engine: str) -> None:
+    """``students.fallback = "first"`` (the original code): after the failure, table order."""
+    n = 6
+    teacher = make_teacher("dp", tunnel_map(), epsilon=0.0)
+    rig = Rig(engine, n, teacher=teacher, retarget_p=0.0, explore=False, fallback="first")
+    rig.begin_episode()
+    rig.place(0, target=1)
+    rig.step()
+    assert rig.arrays.node.tolist() == [3] * n
+    step = rig.step()  # the tunnel 3 -> 1 fails; the first real out-edge of 3 in table order
+    first = int(rig.world.graph.indices[rig.world.graph.indptr[3]])
+    assert rig.arrays.node.tolist() == [first] * n
+    for r in range(n):
+        assert step.events_of(r)[0] == (FAILURE, 0.0)

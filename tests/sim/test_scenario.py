@@ -259,3 +259,14 @@ def test_to_dict_is_plain():
     assert isinstance(d["damage"], list) and isinstance(d["damage"][0], dict)
     assert d["teacher_map"]["cost_noise"] is None
     assert Scenario.model_validate(d) == preset("paper-gradual")
+
+
+def test_original_rules_are_scenario_options_with_the_improved_rules_as_default():
+    sc = load_scenario("paper-catastrophic")
+    assert (sc.students.fallback, sc.students.loop_guard) == ("random", True)
+    original = load_scenario(
+        "paper-catastrophic", {"students.fallback": "first", "students.loop_guard": False}
+    )
+    assert (original.students.fallback, original.students.loop_guard) == ("first", False)
+    with pytest.raises(ScenarioError, match="students.fallback"):
+        load_scenario("small", {"students.fallback": "nearest"})

@@ -1,4 +1,4 @@
-"""Choosing a teacher: probability proportional to ``trust * max(expected_reward, 1)``.
+"""Choosing a teacher: probability proportional to ``trust * rate`` (the advertised reward per tick).
 
 Checked three ways: the inverse-CDF pick is exact for any weights (hypothesis), a uniform grid of
 draws gives the proportions to within the grid step, and whole home visits of many students
@@ -9,6 +9,7 @@ the groups drawn independently.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from school_helpers import DECISIONS, arrive_home, make_swarm, tiny_graph
@@ -35,6 +36,11 @@ def expected_rewards(sch) -> np.ndarray:
     return np.array([sch.book.plans[s].expected_reward for s in sch.current])
 
 
+def rates(sch) -> np.ndarray:
+    """The weights' second factor: each teacher's advertised reward per tick (floored)."""
+    return np.maximum([t.advertise().rate for t in sch.teachers], 1e-6)
+
+
 def lost_teacher() -> DPTeacher:
     """A DP teacher whose map reaches no victim site: expected reward -inf (weight: trust)."""
     g = tiny_graph()
@@ -52,6 +58,39 @@ def test_expected_rewards_are_the_known_ones():
     assert expected_rewards(sch)[1] == -np.inf
 
 
+def test_advert_counts_exploration_then_moves_to_what_students_earned():
+    from edlc.teachers.advert import PRIOR_DELIVERIES, round_trip_hops
+
+    g = tiny_graph()
+    calm, wild = (DPTeacher(g, name=n, decision_ids=DECISIONS) for n in ("calm", "wild"))
+    calm._epsilon, wild._epsilon = 0.0, 0.5
+    plan = calm.plan()
+    a, b = calm.advertise(), wild.advertise()
+    hops = round_trip_hops(plan)
+    assert (a.expected_damage, a.expected_ticks) == (plan.expected_damage, hops)
+    assert (b.expected_damage, b.expected_ticks) == (2 * plan.expected_damage, 2 * hops)
+    assert b.rate < a.rate  # the same model, more exploration: less per tick
+    for _ in range(40):  # its students report costlier, slower trips than the model says
+        calm.observe_delivery(3 * plan.expected_damage, 5 * hops)
+    c = calm.advertise()
+    w = 40 / (40 + PRIOR_DELIVERIES)
+    assert c.expected_damage == pytest.approx((1 - w + 3 * w) * plan.expected_damage)
+    assert c.expected_ticks == pytest.approx((1 - w + 5 * w) * hops)
+    assert c.expected_reward == pytest.approx(10010.0 - c.expected_damage)
+
+
+def test_students_choose_the_teacher_whose_students_earn_more():
+    g = tiny_graph()
+    fast, slow = (DPTeacher(g, name=n, decision_ids=DECISIONS) for n in ("fast", "slow"))
+    for _ in range(30):
+        fast.observe_delivery(40.0, 10)
+        slow.observe_delivery(40.0, 40)
+    _, sch = make_swarm([fast, slow], 1)
+    w = rates(sch)
+    assert w[0] / w[1] == pytest.approx(fast.advertise().rate / slow.advertise().rate)
+    assert w[0] > 2.5 * w[1]
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     trust=st.lists(st.floats(1e-3, 1e3), min_size=2, max_size=4),
@@ -61,7 +100,7 @@ def test_pick_is_the_inverse_cdf_of_the_weights(trust, u):
     factors = [1.0, 2.0, 0.5, 3.0][: len(trust)]
     _, sch = make_swarm(promising(factors), 1)
     sch.trust[0] = trust
-    w = np.array(trust) * np.maximum(expected_rewards(sch), 1.0)
+    w = np.array(trust) * rates(sch)
     cdf = np.cumsum(w)
     t = sch._pick(0, u)
     assert 0 <= t < len(trust)
@@ -72,7 +111,7 @@ def test_pick_is_the_inverse_cdf_of_the_weights(trust, u):
 def test_a_grid_of_draws_gives_the_weights_exactly():
     _, sch = make_swarm([*promising([1.0, 3.0, 0.5]), lost_teacher()], 1)
     sch.trust[0] = [0.7, 0.1, 1.0, 900.0]
-    w = sch.trust[0] * np.maximum(expected_rewards(sch), 1.0)  # the lost one weighs 900 * 1
+    w = sch.trust[0] * rates(sch)  # the lost one weighs 900 * 1e-6
     m = 20_000
     picks = np.array([sch._pick(0, (i + 0.5) / m) for i in range(m)])
     freq = np.bincount(picks, minlength=4) / m
@@ -103,7 +142,7 @@ def test_home_visits_choose_within_binomial_bands():
     arrive_home(swarm, sch, np.arange(n), tick=0, deliver=False)
     got = requested(sch, 3)
     assert (got[:, 0] == got[:, 1]).all()  # without crossover one teacher for both groups
-    w = trust * expected_rewards(sch)
+    w = trust * rates(sch)
     p = w / w.sum()
     freq = np.bincount(got[:, 0], minlength=3) / n
     for t in range(3):

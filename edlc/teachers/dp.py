@@ -53,9 +53,10 @@ class EpsilonSchedule:
     * ``"ratio"`` (the original): the update ratio, infinite on any failure or discovered edge,
       so that any such report sends epsilon to ``cap``.
     * ``"plan"``: the bounded plan error (relative cost deviations, plus one mean edge cost per
-      model edge reported missing, discovered edges not counted). ``k`` is then the teacher's eagerness: epsilon
-      falls when ``error < k ** (-1 / a)`` and rises otherwise, so a small ``k`` exploits a
-      freshly repaired model and a large ``k`` answers model errors with exploration.
+      model edge reported missing, discovered edges not counted). ``k`` is then the teacher's
+      eagerness: epsilon falls when ``error < k ** (-1 / a)`` and rises otherwise, so a small
+      ``k`` exploits a freshly repaired model and a large ``k`` answers model errors with
+      exploration.
 
     With ``pin_at_floor`` (the original): once ``eps <= floor`` at an episode start, epsilon is
     set to ``floor`` and stays there forever, whatever the error; a step may first undershoot the
@@ -259,10 +260,7 @@ def fold_samples(
     before = prior_m + excl / np.where(counted, prior_w + pos, 1.0)
     moves_diff = float(np.abs(np.where(counted, s - before, 0.0)).sum())
     moves_total = float(np.abs(np.where(counted, before, 0.0)).sum())
-    if n_fail or not np.all(known):
-        ratio = float("inf")
-    else:
-        ratio = _ratio(moves_diff, moves_total)
+    ratio = float("inf") if n_fail or not np.all(known) else _ratio(moves_diff, moves_total)
     mean_cost = float(graph.cost.mean()) if m else 0.0
 
     keep = np.ones(m, dtype=bool)

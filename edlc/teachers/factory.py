@@ -26,6 +26,7 @@ __all__ = [
     "parse_teacher_list",
 ]
 
+
 @dataclass(frozen=True)
 class DPPreset:
     """A named DP teacher: its epsilon schedule and when it replans.

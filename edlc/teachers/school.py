@@ -15,9 +15,10 @@ so everything between them passes here and is logged as messages for ``/messages
 **Choosing a teacher** (several teachers): teacher ``t`` with probability proportional to
 ``trust[t] * rate[t]``, where ``rate`` is the reward per tick the teacher advertises now
 (:meth:`~edlc.teachers.advert.Advert.rate`: its plan's round trip slowed by its exploration, moved
-toward what its students reported at their deliveries; see :mod:`edlc.teachers.advert`). With **crossover** the choice is made per decision group
-(the two ``move`` nodes of the rescue XBT: toward home and toward the victim sites), so a student
-may navigate home with one teacher's table and to the sites with another's.
+toward what its students reported at their deliveries; see :mod:`edlc.teachers.advert`). With
+**crossover** the choice is made per decision group (the two ``move`` nodes of the rescue XBT:
+toward home and toward the victim sites), so a student may navigate home with one teacher's table
+and to the sites with another's.
 
 **Trust** (design §6, after the HADES demo): at each delivery at home, for every teacher whose
 decisions the student used since its last delivery,
@@ -27,21 +28,23 @@ last delivery and ``promised = expected_reward + expected_damage`` and ``expecte
 plan's promises for one delivery (the model's round trip: trust asks whether the teacher's map
 holds). The school also reports each delivery's damage and ticks to every teacher followed
 (:meth:`~edlc.teachers.base.Teacher.observe_delivery`), at the start of the next tick and in robot
-order, so that all students of a tick see the same advertisements in every engine. Trust is relative, in two ways. (1) Each student judges a
-factor against its own experience: trust is multiplied by ``factor / baseline`` where
-``log(baseline)`` is the running mean (rate 0.3) of the student's log factors over all its
-deliveries, so an honest teacher whose plans cost what plans usually cost keeps its trust, and
-only a teacher that promises more than the others loses it. Without this an honest teacher would
-lose trust too, since waiting at sites and re-targeting always cost more than a promised round
-trip, and the unused teachers would gain relative to it. (2) After each update a student's trust
-values are divided by their maximum, so its most trusted teacher has trust 1 (its plans are always
-accepted) and the others keep their ratio to it (kept above ``1e-3``).
+order, so that all students of a tick see the same advertisements in every engine.
+
+Trust is relative, in two ways. (1) Each student judges a factor against its own experience: trust
+is multiplied by ``factor / baseline`` where ``log(baseline)`` is the running mean (rate 0.3) of
+the student's log factors over all its deliveries, so an honest teacher whose plans cost what plans
+usually cost keeps its trust, and only a teacher that promises more than the others loses it.
+Without this an honest teacher would lose trust too, since waiting at sites and re-targeting always
+cost more than a promised round trip, and the unused teachers would gain relative to it. (2) After
+each update a student's trust values are divided by their maximum, so its most trusted teacher has
+trust 1 (its plans are always accepted) and the others keep their ratio to it (kept above
+``1e-3``).
 
 Plans live in a :class:`PlanBook` (students hold slot numbers; tables are shared unless the channel
-changed them). A teacher's exploration rate is broadcast: students use the *current* epsilon of
-the teacher whose decisions they follow (as in the original code), while tables change only at
-home visits. A teacher may replan within an episode (:meth:`~edlc.teachers.base.Teacher.begin_tick`):
-its new plan is published at once and taken at the students' next home visits.
+changed them). A teacher's exploration rate is broadcast: students use the *current* epsilon of the
+teacher whose decisions they follow (as in the original code), while tables change only at home
+visits. A teacher may replan within an episode (:meth:`~edlc.teachers.base.Teacher.begin_tick`): its
+new plan is published at once and taken at the students' next home visits.
 """
 
 from __future__ import annotations
@@ -184,7 +187,7 @@ class School:
         self._rng.random(out=self._u)
         # Last tick's deliveries reach the teachers now, in robot order: within a tick every
         # student sees the same advertisements, whatever order the engine ticked them in.
-        for r, t, damage, ticks in sorted(self._observed, key=lambda o: o[0]):
+        for _, t, damage, ticks in sorted(self._observed, key=lambda o: o[0]):
             self.teachers[t].observe_delivery(damage, ticks)
         self._observed.clear()
         for t, teacher in enumerate(self.teachers):

@@ -268,5 +268,5 @@ def test_original_rules_are_scenario_options_with_the_improved_rules_as_default(
         "paper-catastrophic", {"students.fallback": "first", "students.loop_guard": False}
     )
     assert (original.students.fallback, original.students.loop_guard) == ("first", False)
-    with pytest.raises(ScenarioError, match="students.fallback"):
+    with pytest.raises(ScenarioError, match=r"students\.fallback"):
         load_scenario("small", {"students.fallback": "nearest"})

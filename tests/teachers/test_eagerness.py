@@ -129,7 +129,9 @@ def test_plan_error_is_finite_and_ignores_discovered_edges(n_fail, noise, new_ed
     if k == 0 and n_fail:  # only failures (and new edges): error 1, however many reports
         assert stats.plan_error == pytest.approx(1.0)
     if n_fail > 1:  # one edge missing counts once: later reports are on an edge already dropped
-        _, _, once = fold_samples(g, np.ones(g.n_edges), Samples.concat([moves, found, fails.select(np.arange(1))]))
+        _, _, once = fold_samples(
+            g, np.ones(g.n_edges), Samples.concat([moves, found, fails.select(np.arange(1))])
+        )
         assert stats.plan_error == pytest.approx(once.plan_error)
     if n_fail or new_edges:
         assert np.isinf(stats.ratio)  # the original ratio is infinite here

@@ -1,4 +1,4 @@
-"""Choosing a teacher: probability proportional to ``trust * rate`` (the advertised reward per tick).
+"""Choosing a teacher: probability proportional to ``trust * rate`` (advertised reward per tick).
 
 Checked three ways: the inverse-CDF pick is exact for any weights (hypothesis), a uniform grid of
 draws gives the proportions to within the grid step, and whole home visits of many students

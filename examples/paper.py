@@ -58,12 +58,8 @@ def curves(episodes: pd.DataFrame) -> pd.DataFrame:
     frame["curve"] = frame["teacher"]
     frame.loc[original, "curve"] = frame.loc[original, "teacher"] + " (original rules)"
     mixed = frame["mix"].astype(str) == "True"
-    total = (
-        frame[mixed]
-        .groupby(["scenario", "seed", "episode"], as_index=False)["reward"]
-        .sum()
-        .assign(curve="mix")
-    )
+    # a mixed swarm's rows: each teacher's share, and the swarm's total ("dp-red+dp-black")
+    total = frame[mixed & frame["teacher"].str.contains("+", regex=False)].assign(curve="mix")
     return pd.concat([frame[~mixed], total], ignore_index=True)[
         ["scenario", "curve", "seed", "episode", "reward"]
     ]
@@ -114,6 +110,10 @@ def claims(data: pd.DataFrame) -> dict[str, object]:
     original = series("paper-catastrophic", "oracle (original rules)")
     out["original rules: stale oracle mean 31-100"] = {
         seed: round(r[30:].mean(), 2) for seed, r in original.items()
+    }
+    original_dp = series("paper-catastrophic", "dp (original rules)")
+    out["original rules: dp episodes until back after the catastrophe"] = {
+        seed: _back(r) for seed, r in original_dp.items()
     }
     return out
 

@@ -179,6 +179,10 @@ def _stats(group: pd.DataFrame, metric_cols: Sequence[str]) -> dict[str, float]:
     return out
 
 
+_UNSET = "-"
+"""The panel label of a parameter a point does not set."""
+
+
 def plot_rewards(episodes: pd.DataFrame, points: Sequence[SweepPoint], path: str | Path) -> bool:
     """Reward per episode: mean over seeds and the min-max band, a line per teacher.
 
@@ -188,14 +192,19 @@ def plot_rewards(episodes: pd.DataFrame, points: Sequence[SweepPoint], path: str
     if episodes.empty:
         return False
     import matplotlib
+    import pandas as pd
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
     panel_keys = [c for c in ("scenario", "mix", *_param_names(points)) if c in episodes.columns]
-    frame = episodes.astype({k: str for k in panel_keys})
+    frame = episodes.copy()
+    for key in panel_keys:  # a parameter that only some points set is "-" for the others
+        frame[key] = [_UNSET if pd.isna(v) else str(v) for v in episodes[key]]
     panels = list(frame.groupby(panel_keys, sort=False))
+    if not panels:
+        return False
     ncols = min(3, len(panels))
     nrows = math.ceil(len(panels) / ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.6 * nrows), squeeze=False)
@@ -204,7 +213,7 @@ def plot_rewards(episodes: pd.DataFrame, points: Sequence[SweepPoint], path: str
         title = [str(values[0])] + [
             f"{k}={v}"
             for k, v in zip(panel_keys[1:], values[1:], strict=True)
-            if not (k == "mix" and v == "False")
+            if not (k == "mix" and v == "False") and v != _UNSET
         ]
         for (teachers, teacher), line in panel.groupby(["teachers", "teacher"], sort=False):
             stat = line.groupby("episode")["reward"].agg(["mean", "min", "max", "count"])

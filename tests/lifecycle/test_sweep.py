@@ -183,3 +183,21 @@ def test_mixed_swarm_has_a_row_for_its_total(tmp_path):
     assert rows.loc["oracle+dp", "reward_mean"] == pytest.approx(
         rows.loc["oracle", "reward_mean"] + rows.loc["dp", "reward_mean"]
     )
+
+
+def test_plot_has_a_panel_for_points_with_a_parameter_only_some_set(tmp_path):
+    """[[points]] with a parameter the grid lacks (NaN for the other points) still plot."""
+    path = tmp_path / "spec.toml"
+    path.write_text(
+        'output = "out"\n[grid]\nscenario = ["small"]\nseed = [0]\nteacher = ["dp"]\n'
+        "[overrides]\nepisodes = 2\nticks = 20\nrobots = 3\n"
+        '[[points]]\nscenario = "small"\nteacher = "dp"\nseed = 0\n'
+        '"students.fallback" = "first"\n'
+        '[[points]]\nscenario = "small"\nteacher = "dp"\nseed = 0\n'
+        '"students.loop_guard" = false\n',
+        "utf-8",
+    )
+    sweep = load_sweep(path)
+    result = run_sweep(sweep, SERIAL)  # (every point lacks one of the two: none was drawn)
+    assert result.counts() == {"ok": 3}
+    assert (sweep.output / "reward.png").read_bytes().startswith(b"\x89PNG")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -109,9 +110,30 @@ def cli_errors(fn: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+def finite(data: Any) -> Any:
+    """``data`` with every non-finite float (``inf``, ``nan``) replaced by ``None``.
+
+    ``json.dumps`` writes those as ``Infinity``/``NaN``, which is not JSON: every ``--json``
+    output goes through this (``null`` means "no finite value", e.g. an error ratio with failures).
+    """
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    if isinstance(data, dict):
+        return {k: finite(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [finite(v) for v in data]
+    return data
+
+
+def json_text(data: Any, **options: Any) -> str:
+    """Strict JSON text of ``data`` (non-finite floats as ``null``; ``json.dumps`` options)."""
+    options["allow_nan"] = False
+    return json.dumps(finite(data), **options)
+
+
 def echo_json(data: Any) -> None:
     """Print ``data`` as indented, key-sorted JSON."""
-    typer.echo(json.dumps(data, indent=2, sort_keys=True))
+    typer.echo(json_text(data, indent=2, sort_keys=True))
 
 
 def check_run_file(path: Path) -> None:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from edlc.cli.common import cli_errors
+from edlc.cli.common import cli_errors, json_text
 
 __all__ = ["register"]
 
@@ -76,7 +75,7 @@ def cycle_command(
         progress=progress,
     )
     if json_out:
-        typer.echo(json.dumps([asdict(e) for e in ledger], default=str))
+        typer.echo(json_text([asdict(e) for e in ledger], default=str))
         return
     table = Table(
         title=f"EDLC cycle on {sc.name} (ledger: {out / 'ledger.json'})", title_justify="left"

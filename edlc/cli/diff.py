@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from edlc.cli.common import check_run_file, cli_errors, print_err
+from edlc.cli.common import check_run_file, cli_errors, json_text, print_err
 
 __all__ = ["diff", "register"]
 
@@ -35,7 +34,7 @@ def diff(
         check_run_file(p)
     report = diff_runs(a, b)
     if as_json:
-        typer.echo(json.dumps(report.to_dict(), sort_keys=True))
+        typer.echo(json_text(report.to_dict(), sort_keys=True))
     elif report.identical:
         typer.echo(f"identical: {report.messages[0]} messages")
     else:

@@ -31,12 +31,10 @@ def check(
     folder: _Folder = DEFAULT_FOLDER,
 ) -> None:
     """Re-simulate every fixture and compare it with its stored recording."""
-    from edlc.testing.fixtures import check_fixture, load_specs
+    from edlc.testing.fixtures import check_fixture, select_specs
 
     problems = []
-    for spec in load_specs(folder):
-        if names and spec.name not in names:
-            continue
+    for spec in select_specs(folder, names):
         problem = check_fixture(spec, folder)
         typer.echo(problem or f"{spec.name}: identical")
         if problem:

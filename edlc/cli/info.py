@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from edlc.cli.common import cli_errors, print_err
+from edlc.cli.common import cli_errors, json_text, print_err
 
 __all__ = ["info", "register"]
 
@@ -36,7 +35,7 @@ def info(
             f"warning: {run} is incomplete (not closed properly); showing what could be "
             f"read. Repair it with: edlc recover {run} -o FIXED.mcap"
         )
-    typer.echo(json.dumps(summary, sort_keys=True) if as_json else format_summary(summary))
+    typer.echo(json_text(summary, sort_keys=True) if as_json else format_summary(summary))
 
 
 def register(app: typer.Typer) -> None:

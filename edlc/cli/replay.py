@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
@@ -12,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-from edlc.cli.common import check_run_file, cli_errors, print_err
+from edlc.cli.common import check_run_file, cli_errors, json_text, print_err
 
 __all__ = ["register", "replay"]
 
@@ -29,7 +28,7 @@ def _json_stream(playback: Any) -> None:
     out = sys.stdout
     try:
         for record in playback.records():
-            out.write(json.dumps(record, separators=(",", ":")) + "\n")
+            out.write(json_text(record, separators=(",", ":")) + "\n")
         out.flush()
     except BrokenPipeError:  # e.g. `| head`: stop quietly, like `mcap cat`
         try:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from edlc.cli.common import cli_errors, print_err
+from edlc.cli.common import cli_errors, json_text, print_err
 
 __all__ = ["register", "report"]
 
@@ -70,7 +69,7 @@ def report(
         metrics.append(m)
     index = write_report(metrics, out, plots=plots)
     if as_json:
-        typer.echo(json.dumps(metrics_json(metrics), allow_nan=False))
+        typer.echo(json_text(metrics_json(metrics), allow_nan=False))
         print_err(f"report: {index}")
         return
     print_report(metrics)

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from edlc.cli.common import cli_errors
+from edlc.cli.common import cli_errors, json_text
 
 __all__ = ["register"]
 
@@ -47,7 +46,7 @@ def retrain_command(
     result, info = retrain_runs(runs, teacher, source=source, registry=registry, name=name)
     if json_out:
         typer.echo(
-            json.dumps(
+            json_text(
                 {
                     "version": info.spec,
                     "parent": result.parent_version,

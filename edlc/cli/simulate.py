@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from edlc.cli.common import cli_errors
+from edlc.cli.common import cli_errors, json_text
 
 __all__ = ["register"]
 
@@ -135,8 +135,6 @@ def simulate(
                 clip(10 eps err^0.6, 0.01, 0.8); replans per episode
       braggart  the oracle's routes, promising 3x what they deliver
     """
-    import json
-
     from edlc.experiment import RunConfig, run
     from edlc.lifecycle.registry import open_registry
     from edlc.sim.scenario import load_scenario
@@ -201,7 +199,7 @@ def simulate(
         result = run(config, path, registry=source)
     if json_out:
         typer.echo(
-            json.dumps(
+            json_text(
                 {
                     "path": str(result.path),
                     "ticks": result.ticks,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -10,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from edlc.cli.common import cli_errors, print_err
+from edlc.cli.common import cli_errors, json_text, print_err
 
 __all__ = ["register", "sweep"]
 
@@ -121,7 +120,7 @@ def _dry_run(sweep: Any, limit: int | None, as_json: bool) -> None:
         to_run = to_run[: max(limit, 0)]
     if as_json:
         typer.echo(
-            json.dumps(
+            json_text(
                 {
                     "output": str(sweep.output),
                     "points": rows,
@@ -256,7 +255,7 @@ def sweep(
 
 def _report(result: Any, quiet: bool, as_json: bool) -> None:
     if as_json:
-        typer.echo(json.dumps(result.to_json(), default=str))
+        typer.echo(json_text(result.to_json(), default=str))
         return
     if quiet:
         return

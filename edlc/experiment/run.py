@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO
 
+from edlc.errors import EdlcError
 from edlc.experiment.config import EpisodeResult, RunConfig, RunInterrupted, RunResult
 from edlc.experiment.loop import Simulation
 from edlc.teachers.base import TeacherSource
@@ -21,12 +22,32 @@ from edlc.xbt.io import digest
 if TYPE_CHECKING:
     from edlc.record import Recorder
 
-__all__ = ["run"]
+__all__ = ["OutputError", "run"]
+
+
+class OutputError(EdlcError):
+    """The output path of a run cannot take a recording (checked before the run starts)."""
 
 
 def _output_paths(out: Path) -> tuple[Path, Path]:
+    """The final and the ``.partial`` path of a recording, checked before any work is done.
+
+    Raises:
+        OutputError: An empty path, a directory, or a parent that is a file.
+    """
+    if str(out) in ("", "."):
+        raise OutputError("output: an empty path (give a file name, e.g. -o runs/try.mcap)")
     out = Path(out)
-    return out, out.with_name(out.name + ".partial")
+    partial = out.with_name(out.name + ".partial")
+    for path in (out, partial):
+        if path.is_dir():
+            raise OutputError(f"{path}: is a directory (give a file name inside it)")
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise OutputError(f"{out}: {parent} is a file, not a folder")
+    return out, partial
 
 
 def run(
@@ -56,6 +77,7 @@ def run(
         TeacherError: A ``name@version`` teacher without a ``registry``.
         RunInterrupted: Ctrl-C during the run.
     """
+    paths = _output_paths(Path(out)) if isinstance(out, str | os.PathLike) else None
     sim = Simulation(config, registry=registry)
     started = time.perf_counter()
     if out is None:
@@ -78,7 +100,8 @@ def run(
         with open_recorder(out) as rec:
             sim.play(sim.attach(rec), progress)
         return sim.result(None, time.perf_counter() - started)
-    final, partial = _output_paths(Path(out))
+    assert paths is not None  # a path-like `out`
+    final, partial = paths
     final.parent.mkdir(parents=True, exist_ok=True)
     try:
         with open_recorder(partial) as rec:

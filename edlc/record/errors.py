@@ -25,8 +25,8 @@ class RecordError(EdlcError):
 class NotMcapError(RecordError):
     """The file is not an MCAP file (wrong magic bytes)."""
 
-    def __init__(self, path: object) -> None:
-        super().__init__(f"{path} is not an MCAP file")
+    def __init__(self, path: object, why: str | None = None) -> None:
+        super().__init__(f"{path} is not an MCAP file" + (f" ({why})" if why else ""))
         self.path = path
 
 

@@ -102,8 +102,9 @@ class RawRecording:
 
 
 def _check_magic(path: Path, f: BinaryIO, size: int) -> None:
-    head = f.read(len(MAGIC))
-    if not MAGIC.startswith(head) or (size >= len(MAGIC) and head != MAGIC):
+    if size < len(MAGIC):  # empty, or cut inside the magic: nothing of a run to read
+        raise NotMcapError(path, f"{size} bytes, too short for an MCAP file")
+    if f.read(len(MAGIC)) != MAGIC:
         raise NotMcapError(path)
 
 
@@ -259,6 +260,8 @@ def scan(
         OSError: The file cannot be opened.
     """
     p = Path(path)
+    if p.exists() and not p.is_file():
+        raise NotMcapError(p, "not a regular file")
     with open(p, "rb") as f:
         size = os.fstat(f.fileno()).st_size
         _check_magic(p, f, size)

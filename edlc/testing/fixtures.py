@@ -28,6 +28,7 @@ __all__ = [
     "check_fixture",
     "load_specs",
     "record_fixture",
+    "select_specs",
     "stable_summary",
     "update_fixtures",
 ]
@@ -98,14 +99,29 @@ def check_fixture(spec: FixtureSpec, folder: Path) -> str | None:
     return f"fixture {spec.name}: {result.difference.describe()}"  # type: ignore[union-attr]
 
 
+def select_specs(folder: Path, names: list[str] | None = None) -> list[FixtureSpec]:
+    """The fixtures of ``folder`` named ``names`` (all when ``None``), in file order.
+
+    Raises:
+        EdlcError: A name that is no fixture of ``folder/fixtures.toml``.
+    """
+    specs = load_specs(folder)
+    known = [spec.name for spec in specs]
+    unknown = [name for name in names or () if name not in known]
+    if unknown:
+        raise EdlcError(
+            f"no fixture {', '.join(map(repr, unknown))} in {folder / 'fixtures.toml'}"
+            f" (known: {', '.join(known)})"
+        )
+    return [spec for spec in specs if not names or spec.name in names]
+
+
 def update_fixtures(folder: Path, names: list[str] | None = None) -> list[str]:
     """Regenerate fixtures (all, or ``names``); return one line per fixture saying what changed."""
     from edlc.record.info import run_summary  # pandas: only when regenerating
 
     lines = []
-    for spec in load_specs(folder):
-        if names and spec.name not in names:
-            continue
+    for spec in select_specs(folder, names):
         data = record_fixture(spec)
         path = folder / f"{spec.name}.mcap"
         if path.is_file():

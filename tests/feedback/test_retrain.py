@@ -162,7 +162,7 @@ def test_cli_retrain_registers_the_retrained_model(tmp_path):
         app, ["retrain", str(path), "--teacher", "dp", "--registry", str(reg), "--json"]
     )
     assert res.exit_code == 0, res.output
-    out = json.loads(res.output)
+    out = json.loads(res.output, parse_constant=pytest.fail)  # strict JSON: no Infinity
     assert out["version"] == "dp@1" and out["parent"] is None
     teacher, info = Registry(reg).load("dp@1")
     expected = json.loads((FIXTURE / "expected.json").read_text())

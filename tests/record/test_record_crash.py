@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -15,9 +14,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from record_synth import DT_NS, write_run
+from record_synth import write_run
 
 from edlc.record import IncompleteRecordingWarning, NotMcapError, Recorder, read_run, recover
+from edlc.record.scan import MAGIC
 
 HERE = Path(__file__).parent
 
@@ -114,6 +114,13 @@ def test_truncated_file_never_crashes_and_keeps_every_flushed_tick(
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "cut.mcap"
         p.write_bytes(data[:cut])
+        if cut < len(MAGIC):  # nothing of a run survived: not an MCAP file, a clean error
+            with pytest.raises(NotMcapError, match="too short"):
+                read_run(p, warn=False)
+            with pytest.raises(NotMcapError):
+                recover(p, Path(d) / "fixed.mcap")
+            assert not (Path(d) / "fixed.mcap").exists()
+            return
         run = read_run(p, warn=False)
         assert not run.complete and run.warnings
         for topic in run.topics:
@@ -150,9 +157,12 @@ def test_not_mcap_and_empty_files(tmp_path: Path) -> None:
         read_run(bad)
     empty = tmp_path / "empty.mcap"
     empty.write_bytes(b"")
-    run = read_run(empty, warn=False)
+    with pytest.raises(NotMcapError, match=r"empty\.mcap is not an MCAP file \(0 bytes"):
+        read_run(empty, warn=False)
+    just_magic = tmp_path / "magic.mcap"
+    just_magic.write_bytes(MAGIC)  # killed right after opening: an (empty) incomplete run
+    run = read_run(just_magic, warn=False)
     assert not run.complete and run.ticks == 0 and run.topics == {}
-    assert os.path.getsize(empty) == 0 and DT_NS > 0
 
 
 def test_flushes_make_data_readable_while_still_recording(tmp_path: Path) -> None:

@@ -106,6 +106,8 @@ class Registry:
         created_by: str | None = None,
     ) -> None:
         self.root = registry_root(root)
+        if self.root.exists() and not self.root.is_dir():
+            raise RegistryError(f"{self.root}: a file, not a registry folder")
         self.created_by = created_by or store.default_creator()
         self._lock = store.RegistryLock(self.root, lock_timeout)
 

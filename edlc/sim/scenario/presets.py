@@ -94,6 +94,9 @@ def _read_file(path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
     label = path.name
     if path in seen:
         raise ScenarioError(f"{label}: base chain loops back to {label}")
+    if path.exists() and not path.is_file():
+        kind = "a directory" if path.is_dir() else "not a regular file"
+        raise ScenarioError(f"{path}: {kind}, not a scenario file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -104,6 +107,8 @@ def _read_file(path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
         raise ScenarioError(f"{label}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: invalid TOML: {exc}") from None
+    if not data:
+        raise ScenarioError(f'{label}: empty scenario file (give at least base = "small")')
     base = data.pop("base", None)
     if base is None:
         merged = data

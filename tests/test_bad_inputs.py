@@ -1,0 +1,89 @@
+"""Bad inputs found by trying edlc as a hostile user would: one line, non-zero exit, nothing lost.
+
+Each case was a traceback, a wrong exit code or a silent acceptance before (issue 17's list).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from edlc.cli.app import app
+from edlc.cli.common import json_text
+
+runner = CliRunner()
+FIXTURES = Path(__file__).resolve().parent.parent / "datasets" / "fixtures"
+
+
+@pytest.fixture
+def here(tmp_path, monkeypatch) -> Path:
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def one_line_error(args: list[str], *words: str) -> None:
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1, result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), lines
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def test_an_output_that_is_a_directory_fails_before_the_run(here: Path) -> None:
+    (here / "out").mkdir()
+    one_line_error(["simulate", "-s", "small", "-o", "out/", "-q"], "out", "is a directory")
+    assert list((here / "out").iterdir()) == []
+    assert not list(here.glob("*.partial"))
+
+
+def test_an_empty_output_path_and_a_file_as_parent_are_one_line_errors(here: Path) -> None:
+    one_line_error(["simulate", "-s", "small", "-o", "", "-q"], "empty path")
+    (here / "plain").write_text("x")
+    one_line_error(["simulate", "-s", "small", "-o", "plain/x.mcap", "-q"], "plain is a file")
+    assert (here / "plain").read_text() == "x"
+
+
+@pytest.mark.parametrize("command", [["info"], ["replay", "--verify"], ["recover", "-o", "r.mcap"]])
+@pytest.mark.parametrize("content", [b"", b"\x89MC"])
+def test_an_empty_or_cut_file_is_no_run(here: Path, command: list[str], content: bytes) -> None:
+    (here / "e.mcap").write_bytes(content)
+    one_line_error([command[0], "e.mcap", *command[1:]], "e.mcap", "not an MCAP file")
+    assert not (here / "r.mcap").exists()
+
+
+@pytest.mark.parametrize("command", [["info"], ["recover", "-o", "r.mcap"]])
+def test_a_device_is_no_run(here: Path, command: list[str]) -> None:
+    one_line_error([command[0], "/dev/null", *command[1:]], "/dev/null", "not a regular file")
+
+
+def test_a_device_or_an_empty_file_is_no_scenario(here: Path) -> None:
+    one_line_error(["simulate", "-s", "/dev/null", "-q", "-o", "x.mcap"], "not a regular file")
+    (here / "empty.toml").write_text("# nothing here\n")
+    one_line_error(["simulate", "-s", "empty.toml", "-q", "-o", "x.mcap"], "empty scenario file")
+    assert not (here / "x.mcap").exists()
+
+
+def test_an_unknown_fixture_name_is_an_error(here: Path) -> None:
+    one_line_error(
+        ["fixtures", "check", "nosuch", "--folder", str(FIXTURES)], "'nosuch'", "known: static"
+    )
+
+
+def test_a_registry_path_that_is_a_file_is_an_error(here: Path) -> None:
+    (here / "reg").write_text("not a folder")
+    one_line_error(["registry", "list", "--registry", "reg"], "reg", "not a registry folder")
+
+
+def test_json_output_is_strict_json() -> None:
+    text = json_text({"ratio": math.inf, "nan": math.nan, "list": [1.0, -math.inf], "ok": 2.5})
+    assert json.loads(text, parse_constant=pytest.fail) == {
+        "ratio": None,
+        "nan": None,
+        "list": [1.0, None],
+        "ok": 2.5,
+    }

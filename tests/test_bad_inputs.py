@@ -87,3 +87,24 @@ def test_json_output_is_strict_json() -> None:
         "list": [1.0, None],
         "ok": 2.5,
     }
+
+
+@pytest.mark.parametrize(
+    ("line", "words"),
+    [
+        ('robots = "3"', ["robots", "must be an integer"]),
+        ("robots = true", ["robots", "must be an integer"]),
+        ("dt = inf", ["dt", "must be finite"]),
+        ("failure_penalty = nan", ["failure_penalty", "must be finite"]),
+        ("[victims]\npickup_reward = -inf", ["victims.pickup_reward", "must be finite"]),
+    ],
+)
+def test_scenarios_are_strict_and_finite(here: Path, line: str, words: list[str]) -> None:
+    (here / "bad.toml").write_text(f'base = "small"\n{line}\n')
+    one_line_error(["simulate", "-s", "bad.toml", "-q", "-o", "x.mcap"], "bad.toml", *words)
+    assert not (here / "x.mcap").exists()
+
+
+def test_sweep_specs_are_strict(here: Path) -> None:
+    (here / "s.toml").write_text('output = "out"\nmix = "yes"\n[grid]\nseed = [0]\n')
+    one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "mix")

@@ -155,9 +155,11 @@ def test_file_overrides_base_and_overrides_come_last(tmp_path):
     assert s.robots == 7 and s.victims.locate_p == 0.5
     assert s.victims.dropoff_reward == 10000.0  # tables merge key by key
     assert s.damage == preset("paper-gradual").damage
-    s2 = load_scenario(path, {"robots": 9, "victims.retarget_p": "0.2", "damage": []})
+    s2 = load_scenario(path, {"robots": 9, "victims.retarget_p": 0.2, "damage": []})
     assert s2.robots == 9 and s2.victims.retarget_p == 0.2 and s2.damage == ()
     assert s2.victims.locate_p == 0.5
+    with pytest.raises(ScenarioError, match=r"override: victims\.retarget_p: must be a number"):
+        load_scenario(path, {"victims.retarget_p": "0.2"})  # strict: no strings for numbers
 
 
 def test_base_may_be_a_relative_file(tmp_path):

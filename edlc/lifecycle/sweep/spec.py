@@ -61,7 +61,7 @@ class SweepSpec(BaseModel):
         points: Explicit extra points (tables of parameter -> value).
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
     output: str
     description: str = ""

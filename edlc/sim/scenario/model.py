@@ -51,7 +51,7 @@ class ScenarioError(EdlcError):
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class GraphParams(_Model):
@@ -187,7 +187,7 @@ class Scenario(_Model):
     graph: GraphParams = GraphParams()
     victims: VictimParams = VictimParams()
     teacher_map: TeacherMapParams = TeacherMapParams()
-    damage: tuple[DamageEvent, ...] = ()
+    damage: tuple[DamageEvent, ...] = Field((), strict=False)  # TOML gives an array
     students: StudentParams = StudentParams()
     channel: ChannelParams = ChannelParams()
     physics: dict[str, Any] = Field(default_factory=dict, description="physics world settings")

@@ -108,3 +108,20 @@ def test_scenarios_are_strict_and_finite(here: Path, line: str, words: list[str]
 def test_sweep_specs_are_strict(here: Path) -> None:
     (here / "s.toml").write_text('output = "out"\nmix = "yes"\n[grid]\nseed = [0]\n')
     one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "mix")
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "words"),
+    [
+        (b"dt_ns\n\x00\x00\x001000000000", b"dt_ns\n\x00\x00\x00         0", ["dt_ns", "0"]),
+        (b"dt_ns\n\x00\x00\x001000000000", b"dt_ns\n\x00\x00\x0010000000:0", ["dt_ns"]),
+        (b"seed\x01\x00\x00\x003", b"seed\x01\x00\x00\x00x", ["seed"]),
+    ],
+)
+@pytest.mark.parametrize("command", [["info"], ["replay", "--verify"]])
+def test_damaged_run_metadata_is_named(here: Path, old, new, words, command) -> None:
+    """No CRC covers metadata: a flipped byte there must not reach int() unchecked."""
+    data = (FIXTURES / "static.mcap").read_bytes()
+    assert data.count(old) == 1 and len(old) == len(new)
+    (here / "bad.mcap").write_bytes(data.replace(old, new))
+    one_line_error([command[0], "bad.mcap", *command[1:]], "bad.mcap", "edlc.run metadata", *words)

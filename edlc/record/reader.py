@@ -21,7 +21,12 @@ from mcap.records import Message, Metadata
 
 from edlc.record import schemas as S
 from edlc.record.decode import DEFAULT_TABLE, decode_messages, decode_tables
-from edlc.record.errors import IncompleteRecordingWarning, InvalidRecordError, UnknownTopicError
+from edlc.record.errors import (
+    IncompleteRecordingWarning,
+    InvalidRecordError,
+    RecordError,
+    UnknownTopicError,
+)
 from edlc.record.scan import RawRecording, scan
 
 __all__ = ["AttachmentData", "Run", "RunInfo", "TopicInfo", "read_run"]
@@ -66,7 +71,11 @@ class RunInfo:
 
     @classmethod
     def from_metadata(cls, data: dict[str, str]) -> RunInfo:
-        """Decode the ``edlc.run`` record (``dt_ns`` 1 when absent: ticks = ns)."""
+        """Decode the ``edlc.run`` record (``dt_ns`` 1 when absent: ticks = ns).
+
+        Metadata has no CRC, so every value is checked: a damaged record gives one
+        :class:`~edlc.record.errors.RecordError` naming the field, never a bare ``ValueError``.
+        """
         values: dict[str, Any] = {}
         for key, raw in data.items():
             try:
@@ -82,16 +91,32 @@ class RunInfo:
             "design_digest",
             "format",
         }
+        dt_ns = values.get("dt_ns", 1)
+        if isinstance(dt_ns, bool) or not isinstance(dt_ns, int) or not 1 <= dt_ns <= _MAX_DT_NS:
+            raise RecordError(f"edlc.run metadata: dt_ns: {dt_ns!r} is not a tick length in ns")
+        seed = values.get("seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+            raise RecordError(f"edlc.run metadata: seed: {seed!r} is not an integer")
+        tables = {}
+        for key in ("config", "versions", "teacher_versions"):
+            value = values.get(key) or {}
+            if not isinstance(value, dict):
+                raise RecordError(f"edlc.run metadata: {key}: not a JSON object")
+            tables[key] = value
         return cls(
-            dt_ns=int(values.get("dt_ns") or 1),
-            seed=values.get("seed"),
-            config=dict(values.get("config") or {}),
-            versions=dict(values.get("versions") or {}),
-            teacher_versions=dict(values.get("teacher_versions") or {}),
+            dt_ns=dt_ns,
+            seed=seed,
+            config=tables["config"],
+            versions=tables["versions"],
+            teacher_versions=tables["teacher_versions"],
             design_digest=str(values.get("design_digest", "") or ""),
             format=str(values.get("format", "") or ""),
             extra={k: v for k, v in values.items() if k not in known},
         )
+
+
+_MAX_DT_NS = 10**15
+"""Longest tick a recording may declare (11.6 days): anything above is a damaged record."""
 
 
 class Run:
@@ -122,7 +147,10 @@ class Run:
         self.metadata: dict[str, dict[str, str]] = {}
         for record in raw.metadata:
             self._add_metadata(record)
-        self.info = RunInfo.from_metadata(self.metadata.get(S.RUN_METADATA, {}))
+        try:
+            self.info = RunInfo.from_metadata(self.metadata.get(S.RUN_METADATA, {}))
+        except RecordError as exc:
+            raise RecordError(f"{self.path}: {exc}") from None
         if S.RUN_METADATA not in self.metadata:
             self.warnings.append(f"no {S.RUN_METADATA} metadata record: ticks are log times in ns")
         self.attachments = {

@@ -123,9 +123,10 @@ def _dt_ns(metadata: list[Metadata]) -> int:
     for record in metadata:
         if record.name == RUN_METADATA:
             try:
-                return max(int(json.loads(record.metadata.get("dt_ns", "1"))), 1)
-            except (ValueError, TypeError):
-                return 1
+                value = json.loads(record.metadata.get("dt_ns", "1"))
+            except ValueError:
+                return 1  # damaged: RunInfo.from_metadata names it when the run is read
+            return value if isinstance(value, int) and value >= 1 else 1
     return 1
 
 

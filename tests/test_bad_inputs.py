@@ -125,3 +125,44 @@ def test_damaged_run_metadata_is_named(here: Path, old, new, words, command) -> 
     assert data.count(old) == 1 and len(old) == len(new)
     (here / "bad.mcap").write_bytes(data.replace(old, new))
     one_line_error([command[0], "bad.mcap", *command[1:]], "bad.mcap", "edlc.run metadata", *words)
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "bound"),
+    [
+        ("--nodes", "10000000000000", "nodes: must be <= 20000"),
+        ("--robots", "10000000000000", "robots: must be <= 1000000"),
+        ("--robots", str(2**63), "robots: must be <= 1000000"),
+        ("--ticks", "1000000000000", "ticks: must be <= 1000000"),
+        ("--episodes", str(2**64), "episodes: must be <= 100000"),
+    ],
+)
+def test_sizes_have_upper_bounds(here: Path, flag: str, value: str, bound: str) -> None:
+    one_line_error(["simulate", "-s", "small", flag, value, "-q", "-o", "x.mcap"], bound)
+    assert not (here / "x.mcap").exists()
+
+
+def negate_chain(depth: int) -> dict:
+    node: dict = {"type": "action", "leaf": "target_home"}
+    for _ in range(depth):
+        node = {"type": "negate", "child": node}
+    return {"xbt": 1, "root": node}
+
+
+@pytest.mark.parametrize("command", ["check", "show"])
+def test_a_tree_nested_too_deep_is_refused_by_the_loader(here: Path, command: str) -> None:
+    (here / "deep.json").write_text(json.dumps(negate_chain(490)))
+    one_line_error(["xbt", command, "deep.json"], "deep.json", "492 levels deep", "at most 100")
+    (here / "deep.toml").write_text("a = " + "[" * 10_000 + "]" * 10_000 + "\n")
+    one_line_error(["xbt", command, "deep.toml"], "deep.toml", "nested too deeply")
+
+
+@pytest.mark.parametrize("engine", ["reference", "batched"])
+def test_the_deepest_accepted_tree_runs_on_both_engines(here: Path, engine: str) -> None:
+    (here / "deep.json").write_text(json.dumps(negate_chain(98)))  # 100 levels
+    args = ["-s", "small", "--episodes", "1", "--ticks", "3", "--robots", "2", "-q"]
+    result = runner.invoke(
+        app, ["simulate", *args, "--design", "deep.json", "--engine", engine, "-o", "d.mcap"]
+    )
+    assert result.exit_code == 0, result.output
+    assert (here / "d.mcap").is_file()

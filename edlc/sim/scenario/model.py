@@ -46,6 +46,16 @@ Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 NoiseModeField = Literal["absolute", "relative"]
 
 
+MAX_NODES = 20_000
+"""Largest graph: generating it draws one uniform per node pair (400M at this size, seconds)."""
+MAX_ROBOTS = 1_000_000
+"""Largest swarm (about 200 bytes of arrays per robot, and a plan row per robot and tick)."""
+MAX_TICKS = 1_000_000
+"""Most ticks per episode."""
+MAX_EPISODES = 100_000
+"""Most episodes."""
+
+
 class ScenarioError(EdlcError):
     """A scenario file, preset name or override is invalid (one-line message)."""
 
@@ -172,14 +182,19 @@ class Scenario(_Model):
 
     name: str = Field(min_length=1)
     description: str = ""
-    nodes: int = Field(200, ge=2)
-    size: int = Field(500, gt=0)
-    robots: int = Field(50, gt=0)
-    episodes: int = Field(100, gt=0)
-    ticks: int = Field(250, gt=0, description="ticks per episode")
-    seed: int = Field(0, ge=0)
+    nodes: int = Field(
+        200, ge=2, le=MAX_NODES, description="the generator draws a uniform per node pair (n^2)"
+    )
+    size: int = Field(500, gt=0, le=2**31)
+    robots: int = Field(50, gt=0, le=MAX_ROBOTS)
+    episodes: int = Field(100, gt=0, le=MAX_EPISODES)
+    ticks: int = Field(250, gt=0, le=MAX_TICKS, description="ticks per episode")
+    seed: int = Field(0, ge=0, le=2**63 - 1)
     world_seed: int | None = Field(
-        None, ge=0, description="seed of the world (graph, teacher maps, damage); default: seed"
+        None,
+        ge=0,
+        le=2**63 - 1,
+        description="seed of the world (graph, teacher maps, damage); default: seed",
     )
     dt: float = Field(1.0, gt=0, description="seconds per tick")
     world: Literal["graph", "physics"] = "graph"

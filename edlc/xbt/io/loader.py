@@ -103,12 +103,36 @@ def loads(text: str, fmt: Format | None = None, *, filename: str = "<string>") -
     return from_data(data, filename=filename)
 
 
+MAX_TREE_DEPTH = 100
+"""Deepest tree the loader accepts (levels of nested tables): the engines recurse per level."""
+
+
+def _depth(data: Any) -> int:
+    """Levels of nested tables in ``data`` (iterative: any depth is measured without recursion)."""
+    deepest, stack = 0, [(data, 0)]
+    while stack:
+        value, level = stack.pop()
+        if isinstance(value, dict):
+            level += 1
+            deepest = max(deepest, level)
+            stack.extend((v, level) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, level) for v in value)
+    return deepest
+
+
 def from_data(data: Any, *, filename: str = "<data>") -> Tree:
     """Build a tree from parsed data (dicts/lists as produced by ``json.loads`` or ``tomllib``).
 
     Raises:
-        TreeFileError: The data does not describe a valid tree.
+        TreeFileError: The data does not describe a valid tree, or nests deeper than
+            :data:`MAX_TREE_DEPTH`.
     """
+    depth = _depth(data)
+    if depth > MAX_TREE_DEPTH:
+        raise TreeFileError(
+            f"{filename}: the tree nests {depth} levels deep (at most {MAX_TREE_DEPTH})"
+        )
     return _Parser(filename).document(data)
 
 
@@ -149,6 +173,8 @@ _TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
 def _parse_toml(text: str, filename: str) -> Any:
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise TreeFileError(f"{filename}: invalid TOML: nested too deeply") from None
     except tomllib.TOMLDecodeError as exc:
         message = " ".join(str(exc).split())
         match = _TOML_POSITION.search(message)

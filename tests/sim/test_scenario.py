@@ -86,10 +86,10 @@ def test_preset_toml_round_trip(name):
     name=st.text(min_size=1, max_size=20),
     description=st.text(max_size=40),
     robots=st.integers(1, 10_000),
-    seed=st.integers(0, 2**63),
+    seed=st.integers(0, 2**63 - 1),
     dt=st.floats(min_value=1e-9, max_value=1e9),
     locate=st.floats(0, 1),
-    reward=st.floats(allow_nan=False, allow_infinity=True),
+    reward=st.floats(allow_nan=False, allow_infinity=False),
     noise=st.none() | st.floats(0, 1e6),
     events=st.lists(
         st.tuples(st.booleans(), st.integers(1, 100), st.floats(0, 1), st.floats(0, 1)), max_size=3

@@ -166,3 +166,26 @@ def test_the_deepest_accepted_tree_runs_on_both_engines(here: Path, engine: str)
     )
     assert result.exit_code == 0, result.output
     assert (here / "d.mcap").is_file()
+
+
+def test_a_leaf_called_without_the_candidate_it_needs_is_caught_before_the_run(here: Path) -> None:
+    tree = {
+        "xbt": 1,
+        "root": {
+            "type": "sequence",
+            "children": [
+                {"type": "action", "leaf": "target_home"},
+                {"type": "action", "leaf": "go"},  # go(dst) outside an external choice
+            ],
+        },
+    }
+    (here / "go.json").write_text(json.dumps(tree))
+    expected = ["root/1", "action 'go' takes a candidate", "external_choice"]
+    result = runner.invoke(app, ["xbt", "check", "go.json", "--world", "graph"])
+    assert result.exit_code == 1 and "action 'go' takes a candidate" in result.output
+    one_line_error(
+        ["simulate", "-s", "small", "--episodes", "1", "--design", "go.json", "-q", "-o", "g.mcap"],
+        "design:",
+        *expected,
+    )
+    assert not (here / "g.mcap").exists()

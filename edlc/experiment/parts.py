@@ -22,7 +22,10 @@ from edlc.teachers.base import Teacher, TeacherSource
 from edlc.teachers.channel import Channel
 from edlc.teachers.factory import build_teacher
 from edlc.teachers.school import School
+from edlc.xbt.check import check
 from edlc.xbt.engines import Engine, make_evaluator
+from edlc.xbt.errors import XbtError
+from edlc.xbt.leaves import LeafRegistry
 from edlc.xbt.nodes import Status, node_ids
 
 __all__ = ["RESCUE_AUTO_THRESHOLD", "RunParts", "Step", "Swarm", "TickTracer", "build_parts"]
@@ -219,9 +222,12 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
             loop_guard=sc.students.loop_guard,
         )
         tracer = TickTracer(ids) if config.trace_xbt else None
+        leaves = leaf_registry(go=swarm_world.go_leaves())
+        if s == 0:
+            _check_design(config, leaves)
         ticker: Engine = make_evaluator(
             config.tree.root,
-            leaf_registry(go=swarm_world.go_leaves()),
+            leaves,
             sc.robots,
             np.random.default_rng(swarm_seeds.xbt),
             tracer,
@@ -238,3 +244,15 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
         node_ids=ids,
         swarms=swarms,
     )
+
+
+def _check_design(config: RunConfig, leaves: LeafRegistry) -> None:
+    """Refuse a design the world's leaves cannot run (e.g. ``go`` outside a choice), up front.
+
+    Raises:
+        XbtError: The first problem :func:`~edlc.xbt.check.check` finds, and how many more.
+    """
+    problems = check(config.tree, leaves)
+    if problems:
+        more = f" (and {len(problems) - 1} more: edlc xbt check)" if len(problems) > 1 else ""
+        raise XbtError(f"design: {problems[0]}{more}")

@@ -11,6 +11,7 @@ The tree engine knows no world: the caller passes the registry of the leaves a t
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, fields
 
 from edlc.xbt.io.schema import NAME_FIELD, NODE_TYPES, FieldError, Tree, describe
@@ -78,6 +79,9 @@ def check(tree: Tree | Node, registry: LeafRegistry | None = None) -> list[Probl
     root = tree.root if isinstance(tree, Tree) else tree
     problems: list[Problem] = []
     seen: set[str] = set()
+    templates = {
+        id(n.child) for _, n in iter_nodes(root) if isinstance(n, ExternalChoice | QChoice)
+    }
     for node_id, node in iter_nodes(root):
         if node_id in seen:
             problems.append(Problem(node_id, "duplicate node id (give siblings distinct names)"))
@@ -87,7 +91,43 @@ def check(tree: Tree | Node, registry: LeafRegistry | None = None) -> list[Probl
             for field, kind, name in leaf_refs(node):
                 if isinstance(name, str) and not registry.has(kind, name):
                     problems.append(Problem(node_id, _unknown(registry, field, kind, name)))
+            if isinstance(node, Action | Condition) and registry.has(_leaf_kind(node), node.leaf):
+                problem = _arity(registry, node, templated=id(node) in templates)
+                if problem:
+                    problems.append(Problem(node_id, problem))
     return problems
+
+
+def _leaf_kind(node: Action | Condition) -> LeafKind:
+    return "action" if isinstance(node, Action) else "condition"
+
+
+def _arity(registry: LeafRegistry, node: Action | Condition, *, templated: bool) -> str | None:
+    """Whether the leaf's reference function takes the arguments it will be called with.
+
+    A leaf is called as ``fn(state)``; the template leaf of an external or Q choice as
+    ``fn(state, candidate)``.
+    """
+    fn = registry.get(_leaf_kind(node), node.leaf).fn
+    if fn is None:
+        return None
+    try:
+        params = list(inspect.signature(fn).parameters.values())[1:]
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return None
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    required = [p for p in positional if p.default is p.empty]
+    varargs = any(p.kind is p.VAR_POSITIONAL for p in params)
+    if not templated and required:
+        return (
+            f"{node.kind} {node.leaf!r} takes a candidate ({required[0].name}): use it as the "
+            "child of an external_choice or q_choice"
+        )
+    if templated and not positional and not varargs:
+        return f"{node.kind} {node.leaf!r} takes no candidate: it cannot be a choice's child"
+    if templated and len(required) > 1:
+        return f"{node.kind} {node.leaf!r} needs {len(required)} arguments, a choice gives one"
+    return None
 
 
 def _structure(node: Node) -> list[str]:

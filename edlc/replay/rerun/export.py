@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +100,13 @@ def _stream(run: Run, application_id: str, recording_id: str | None) -> Any:
 
     rid = recording_id or f"edlc-{Path(run.path).stem}"
     # No automatic properties: they carry the wall-clock start time; the name is sent below.
-    rec = rr.RecordingStream(application_id, recording_id=rid, send_properties=False)
+    # No time-based flushes: the SDK's batcher would otherwise cut chunks by wall-clock ticks
+    # (200 ms), so the same run gave differently chunked .rrd files under load; the size limits
+    # (which depend on the data only) still bound the batches.
+    batching = rr.ChunkBatcherConfig(flush_tick=timedelta(days=365))
+    rec = rr.RecordingStream(
+        application_id, recording_id=rid, send_properties=False, batcher_config=batching
+    )
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
     return rec

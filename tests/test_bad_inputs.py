@@ -189,3 +189,15 @@ def test_a_leaf_called_without_the_candidate_it_needs_is_caught_before_the_run(h
         *expected,
     )
     assert not (here / "g.mcap").exists()
+
+
+def test_a_base_chain_is_bounded(here: Path) -> None:
+    for i in range(1500):
+        base = f"c{i + 1}.toml" if i < 1499 else "small"
+        (here / f"c{i}.toml").write_text(f'base = "{base}"\n')
+    one_line_error(["simulate", "-s", "c0.toml", "-q", "-o", "x.mcap"], "base chain longer than")
+    (here / "c30.toml").write_text('base = "small"\n')  # 31 files: within the bound
+    result = runner.invoke(
+        app, ["simulate", "-s", "c0.toml", "--episodes", "1", "-q", "-o", "x.mcap"]
+    )
+    assert result.exit_code == 0, result.output

@@ -17,7 +17,10 @@ from typing import Any
 
 from edlc.sim.scenario.model import Scenario, ScenarioError
 
-__all__ = ["PRESETS", "preset", "preset_names", "resolve"]
+__all__ = ["MAX_BASE_CHAIN", "PRESETS", "preset", "preset_names", "resolve"]
+
+MAX_BASE_CHAIN = 32
+"""Most scenario files a ``base =`` chain may pass through."""
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper-static": {
@@ -94,6 +97,10 @@ def _read_file(path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
     label = path.name
     if path in seen:
         raise ScenarioError(f"{label}: base chain loops back to {label}")
+    if len(seen) >= MAX_BASE_CHAIN:
+        raise ScenarioError(
+            f"{seen[0].name}: base chain longer than {MAX_BASE_CHAIN} files (at {label})"
+        )
     if path.exists() and not path.is_file():
         kind = "a directory" if path.is_dir() else "not a regular file"
         raise ScenarioError(f"{path}: {kind}, not a scenario file")

@@ -135,6 +135,30 @@ class FoldStats:
     moves_total: float = 0.0
     failure_cost: float = 0.0
 
+    @classmethod
+    def merge(cls, folds: Sequence[FoldStats]) -> FoldStats:
+        """The stats of several folds in a row, as one (counts and error sums added).
+
+        ``ratio`` is infinite if any fold's was, else ``sum moves_diff / sum moves_total``
+        (for one fold: that fold's ratio, bit for bit); ``nan`` without folds.
+        """
+        if not folds:
+            return cls(0, 0, 0, 0, 0, float("nan"))
+        diff = sum(f.moves_diff for f in folds)
+        total = sum(f.moves_total for f in folds)
+        ratio = float("inf") if any(np.isinf(f.ratio) for f in folds) else _ratio(diff, total)
+        return cls(
+            n_samples=sum(f.n_samples for f in folds),
+            n_moves=sum(f.n_moves for f in folds),
+            n_failures=sum(f.n_failures for f in folds),
+            n_new_edges=sum(f.n_new_edges for f in folds),
+            n_deleted_edges=sum(f.n_deleted_edges for f in folds),
+            ratio=ratio,
+            moves_diff=diff,
+            moves_total=total,
+            failure_cost=sum(f.failure_cost for f in folds),
+        )
+
     @property
     def plan_error(self) -> float:
         """The bounded plan error: ``(moves_diff + failure_cost) / (moves_total + failure_cost)``.
@@ -400,8 +424,8 @@ class DPTeacher:
         if len(samples):
             self._pending.append(samples)
 
-    def _fold_pending(self) -> int:
-        """Fold the pending samples into the model (kept for the episode's error); their count."""
+    def _fold_pending(self) -> None:
+        """Fold the pending samples into the model (kept for the episode's error)."""
         batch = Samples.concat(self._pending)
         self._pending = []
         self._model, self._occ, stats = fold_samples(
@@ -409,38 +433,26 @@ class DPTeacher:
         )
         if len(batch):
             self._folds.append(stats)
-        return len(batch)
-
-    def _episode_error(self) -> float | None:
-        """The error of the folds since the last epsilon step (``None``: there were no samples)."""
-        folds = self._folds
-        if not folds:
-            return None
-        diff = sum(f.moves_diff for f in folds)
-        total = sum(f.moves_total for f in folds)
-        if self.schedule.error == "plan":
-            failed = sum(f.failure_cost for f in folds)
-            return _ratio(diff + failed, total + failed)
-        if len(folds) == 1:
-            return folds[0].ratio
-        return float("inf") if any(np.isinf(f.ratio) for f in folds) else _ratio(diff, total)
 
     def begin_episode(self, episode: int) -> None:
-        """Fold pending samples, update epsilon, recompute the plan."""
+        """Fold pending samples, update epsilon from the episode's folds, recompute the plan."""
         self._fold_pending()
-        error = self._episode_error()
-        folds, self._folds = self._folds, []
+        folds = FoldStats.merge(self._folds)
+        self._folds = []
+        error = None
+        if folds.n_samples:
+            error = folds.plan_error if self.schedule.error == "plan" else folds.ratio
         self._epsilon = self.schedule.step(self._epsilon, error)
         self._serial += 1
         self._episode_tick = 0
         self._plan = self._make_plan(episode)
         self._last = UpdateStats(
             episode=int(episode),
-            n_samples=sum(f.n_samples for f in folds),
-            n_moves=sum(f.n_moves for f in folds),
-            n_failures=sum(f.n_failures for f in folds),
-            n_new_edges=sum(f.n_new_edges for f in folds),
-            n_deleted_edges=sum(f.n_deleted_edges for f in folds),
+            n_samples=folds.n_samples,
+            n_moves=folds.n_moves,
+            n_failures=folds.n_failures,
+            n_new_edges=folds.n_new_edges,
+            n_deleted_edges=folds.n_deleted_edges,
             model_error=float("nan") if error is None else error,
             epsilon=self._epsilon,
         )

@@ -105,7 +105,10 @@ def simulate(
     ] = None,
     trace_xbt: Annotated[bool, typer.Option(help="Record every XBT node visit.")] = False,
     engine: Annotated[
-        str, typer.Option(help="XBT engine: auto, batched or reference (identical results).")
+        str, typer.Option(
+            help="Engine: auto, compiled, batched or reference (identical results; auto is "
+            "compiled wherever it applies)."
+        )
     ] = "auto",
     registry: Annotated[
         Path | None,
@@ -137,13 +140,14 @@ def simulate(
     """
     from edlc.experiment import RunConfig, run
     from edlc.lifecycle.registry import open_registry
+    from edlc.sim.rescue.compiled import RESCUE_ENGINES
     from edlc.sim.scenario import load_scenario
     from edlc.teachers.factory import parse_teacher_list
     from edlc.xbt.io import load
 
-    if engine not in ("auto", "batched", "reference"):
+    if engine not in RESCUE_ENGINES:
         raise typer.BadParameter(
-            f"{engine!r} is not one of auto, batched, reference", param_hint="--engine"
+            f"{engine!r} is not one of {', '.join(RESCUE_ENGINES)}", param_hint="--engine"
         )
     if world is not None and world not in ("graph", "physics"):
         raise typer.BadParameter(f"{world!r} is not one of graph, physics", param_hint="--world")

@@ -56,7 +56,8 @@ class RunConfig:
         design: The robots' XBT (default: the bundled rescue tree, or its RL(Q) variant when the
             scenario's ``students.controller`` is ``"q"``).
         trace_xbt: Record every node visit on ``/xbt/trace``.
-        engine: XBT engine: ``auto``, ``batched`` or ``reference`` (identical results).
+        engine: ``auto``, ``compiled``, ``batched`` or ``reference`` (identical results; see
+            :func:`~edlc.sim.rescue.compiled.rescue_engine`).
     """
 
     scenario: Scenario

@@ -16,6 +16,7 @@ import numpy as np
 from edlc.experiment.config import RunConfig, decision_node_ids, teacher_labels
 from edlc.experiment.seeds import RunSeeds
 from edlc.sim.rescue import RescueSwarm, leaf_registry
+from edlc.sim.rescue.compiled import rescue_engine
 from edlc.sim.worlds.base import Terrain, World
 from edlc.sim.worlds.graph import GraphWorld
 from edlc.teachers.base import Teacher, TeacherSource
@@ -23,7 +24,7 @@ from edlc.teachers.channel import Channel
 from edlc.teachers.factory import build_teacher
 from edlc.teachers.school import School
 from edlc.xbt.check import check
-from edlc.xbt.engines import Engine, make_evaluator
+from edlc.xbt.engines import Engine
 from edlc.xbt.errors import XbtError
 from edlc.xbt.leaves import LeafRegistry
 from edlc.xbt.nodes import Status, node_ids
@@ -225,14 +226,16 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
         leaves = leaf_registry(go=swarm_world.go_leaves())
         if s == 0:
             _check_design(config, leaves)
-        ticker: Engine = make_evaluator(
+        ticker: Engine = rescue_engine(
             config.tree.root,
             leaves,
             sc.robots,
             np.random.default_rng(swarm_seeds.xbt),
             tracer,
             mode=config.engine,
+            world_kind=swarm_world.kind,
             threshold=RESCUE_AUTO_THRESHOLD,
+            design_name=config.tree.name,
         )
         global_teacher = np.array([*members, -1], dtype=np.int32)  # index -1 -> -1
         swarms.append(Swarm(s, robots, swarm_world, school, ticker, global_teacher, tracer))

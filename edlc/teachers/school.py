@@ -222,6 +222,14 @@ class School:
         """The current exploration rate of one teacher index (0 for -1: no teacher)."""
         return float(self.live_epsilon[teacher])
 
+    def epsilons(self) -> np.ndarray:
+        """Every teacher's current exploration rate, then 0 (index -1: no teacher)."""
+        return self.live_epsilon
+
+    def plan_tables(self) -> np.ndarray:
+        """``(P, K, n)`` the next-hop tables of every plan slot (what :meth:`next_hop` reads)."""
+        return self.book.tables
+
     def next_hop(self, plan: np.ndarray, target: np.ndarray, node: np.ndarray) -> np.ndarray:
         """Next hop of each robot's plan toward its target (-1 without plan or target)."""
         valid = (plan >= 0) & (target >= 0)

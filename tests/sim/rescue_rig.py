@@ -1,7 +1,8 @@
 """A rescue swarm on a hand-made graph, driven tick by tick through the bundled rescue XBT.
 
 Everything is the real thing: :class:`GraphWorld`, :class:`RescueSwarm`, :class:`School`, a real
-teacher, the tree ``edlc/data/xbt/rescue.json`` and ``make_evaluator`` (batched or reference).
+teacher, the tree ``edlc/data/xbt/rescue.json`` and ``rescue_engine`` (compiled, batched or
+reference).
 """
 
 from __future__ import annotations
@@ -14,16 +15,16 @@ from hypothesis import strategies as st
 from edlc.experiment.config import DEFAULT_DESIGN, decision_node_ids
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue import RescueSwarm, leaf_registry
+from edlc.sim.rescue.compiled import rescue_engine
 from edlc.sim.worlds.graph import GraphWorld
 from edlc.teachers.dp import DPTeacher, EpsilonSchedule
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.school import School
-from edlc.xbt.engines import make_evaluator
 from edlc.xbt.io import load
 
 DESIGN = load(DEFAULT_DESIGN)
 DECISIONS = tuple(decision_node_ids(DESIGN))
-ENGINES = ("batched", "reference")
+ENGINES = ("compiled", "batched", "reference")
 
 # The tiny world:      2 ---15--- 0 (home) ---10--- 3
 #   home 0,             \                          |
@@ -110,7 +111,7 @@ class Rig:
         self.swarm = RescueSwarm(
             self.world, n_robots, self.school, np.random.default_rng(seeds[1]), **swarm_options
         )
-        self.ticker = make_evaluator(
+        self.ticker = rescue_engine(
             DESIGN.root, leaf_registry(), n_robots, np.random.default_rng(seeds[2]), mode=engine
         )
         assert self.ticker.mode == engine

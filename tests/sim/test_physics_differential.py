@@ -47,7 +47,9 @@ def _visits(world: str, seed: int, teacher: str, robots: int, ticks: int, **over
             **over,
         },
     )
-    sim = Simulation(RunConfig(scenario=sc, teachers=(teacher,)))
+    # the batched leaves: this test watches their sample buffer calls (the compiled kernel writes
+    # the buffer directly; it records the same messages, see test_rescue_engines.py)
+    sim = Simulation(RunConfig(scenario=sc, teachers=(teacher,), engine="batched"))
     swarm = sim.swarms[0].robots
     nodes: list[list[int]] = [[int(swarm.world.graph.home)] for _ in range(robots)]
     samples: list[list[tuple[int, int, bool]]] = [[] for _ in range(robots)]

@@ -1,4 +1,5 @@
-"""The rescue tree both ways: the batched evaluator and the reference interpreter agree exactly.
+"""The rescue tree three ways: the compiled kernel, the batched evaluator and the reference
+interpreter agree exactly.
 
 Tick by tick on the same world (status, reward, every robot array, reward events, messages, the
 samples handed to teachers, trust), and over whole recorded runs (every MCAP message identical).
@@ -65,10 +66,10 @@ def assert_same(x, y, where: str) -> None:
 
 
 def build_pair(graph, believed, n, seed, eps=None, kind="dp", **options):
-    """The same swarm twice: batched and reference (each with its own, identical teacher)."""
+    """The same swarm once per engine (each with its own, identical teacher); batched first."""
     return [
         Rig(engine, n, graph=graph, teacher=make_teacher(kind, believed, eps), seed=seed, **options)
-        for engine in ("batched", "reference")
+        for engine in ("batched", "reference", "compiled")
     ]
 
 
@@ -77,11 +78,13 @@ def play_both(rigs, episodes: int, ticks: int) -> int:
     for e in range(episodes):
         for rig in rigs:
             rig.begin_episode()
-        b, r = rigs
-        assert b.teacher.model == r.teacher.model and b.teacher.epsilon == r.teacher.epsilon
+        b, *others = rigs
+        for r in others:
+            assert b.teacher.model == r.teacher.model and b.teacher.epsilon == r.teacher.epsilon
         for t in range(ticks):
-            sb, sr = snapshot(b, b.step()), snapshot(r, r.step())
-            assert_same(sb, sr, f"episode {e + 1} tick {t}")
+            sb = snapshot(b, b.step())
+            for r in others:
+                assert_same(sb, snapshot(r, r.step()), f"{r.ticker.mode}: ep {e + 1} tick {t}")
             compared += 1
     return compared
 
@@ -98,7 +101,7 @@ def test_ticker_outputs_agree_tick_by_tick_on_the_small_world(kind: str) -> None
     graph, believed = small_world()
     rigs = build_pair(graph, believed if kind == "dp" else graph, 9, seed=11, kind=kind)
     assert play_both(rigs, episodes=3, ticks=40) == 120
-    b, _ = rigs
+    b, *_ = rigs
     # the comparison saw every kind of event
     assert b.teacher.last_update is not None
 
@@ -162,3 +165,69 @@ def test_a_small_run_records_the_same_messages_with_either_engine(tmp_path, trac
     for topic in topics:
         assert len(rb.frame(topic))
         pd.testing.assert_frame_equal(rb.frame(topic), rr.frame(topic))
+
+
+COMPILED_RUNS = {
+    "one teacher": ("small", {}, ("dp",), False),
+    "three swarms, damage": ("paper-catastrophic", {}, ("oracle", "dp-red", "dp-black"), False),
+    "mixed teachers, noisy channel": (
+        "paper-gradual",
+        {"channel.noise": 0.05, "students.crossover": True},
+        ("dp-red", "dp-black", "braggart"),
+        True,
+    ),
+    "original rules": ("original-rules", {}, ("dp",), False),
+}
+
+
+@pytest.mark.parametrize("case", sorted(COMPILED_RUNS))
+def test_the_compiled_engine_records_the_batched_engines_messages(tmp_path, case: str) -> None:
+    name, overrides, teachers, mix = COMPILED_RUNS[case]
+    size = {"episodes": 4, "robots": 7, "ticks": 60, "nodes": 40}
+    if name in ("paper-catastrophic", "original-rules"):
+        overrides = {**overrides, "damage.0.after_episode": 2}
+    scenario = datasets_scenario(name) if name == "original-rules" else name
+    sc = load_scenario(scenario, {**size, **overrides})
+    paths = {}
+    for engine in ("batched", "compiled"):
+        paths[engine] = tmp_path / f"{engine}.mcap"
+        config = RunConfig(scenario=sc, teachers=teachers, mix=mix, engine=engine)
+        run(config, paths[engine])
+    batched, compiled = (mcap_messages(paths[e]) for e in ("batched", "compiled"))
+    assert len(batched) > 200
+    assert compiled == batched
+    assert read_run(paths["compiled"]).config["engine"] == "compiled"
+
+
+def datasets_scenario(name: str):
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[2] / "datasets" / "scenarios" / f"{name}.toml"
+
+
+def test_auto_picks_the_compiled_engine_where_it_applies() -> None:
+    from edlc.experiment.parts import build_parts
+
+    sc = load_scenario("small", {"robots": 3})
+    assert build_parts(RunConfig(scenario=sc)).swarms[0].ticker.mode == "compiled"
+    traced = build_parts(RunConfig(scenario=sc, trace_xbt=True)).swarms[0].ticker
+    assert traced.mode == "reference"  # 3 robots: the per-agent loop
+    q = load_scenario("small", {"robots": 40, "students.controller": "q"})
+    assert build_parts(RunConfig(scenario=q)).swarms[0].ticker.mode == "batched"
+
+
+@pytest.mark.parametrize(
+    ("overrides", "trace", "message"),
+    [
+        ({"students.controller": "q"}, False, "bundled rescue design only, not 'rescue-q"),
+        ({"world": "physics"}, False, "graph world only, not the physics world"),
+        ({}, True, "does not record /xbt/trace"),
+    ],
+)
+def test_the_compiled_engine_refuses_what_it_cannot_run(overrides, trace, message) -> None:
+    from edlc.experiment.parts import build_parts
+    from edlc.xbt.errors import XbtError
+
+    sc = load_scenario("small", {"robots": 3, **overrides})
+    with pytest.raises(XbtError, match=message):
+        build_parts(RunConfig(scenario=sc, trace_xbt=trace, engine="compiled"))

@@ -53,7 +53,7 @@ class SweepSpec(BaseModel):
         scenario: Scenario of points that do not set one (preset name or ``.toml`` path).
         teacher: Teacher spec of points that do not set one (``dp``, ``oracle,dp``, ...).
         mix: Default of ``mix`` (one swarm choosing among all teachers of a point).
-        engine: XBT engine of every run (``auto``, ``batched``, ``reference``).
+        engine: Engine of every run (``auto``, ``compiled``, ``batched``, ``reference``).
         trace_xbt: Record every XBT node visit.
         design: XBT design file of every run (default: the bundled rescue tree).
         grid: Parameter -> list of values; the points are their cross product.
@@ -68,7 +68,7 @@ class SweepSpec(BaseModel):
     scenario: str = "paper-static"
     teacher: str = "dp"
     mix: bool = False
-    engine: Literal["auto", "batched", "reference"] = "auto"
+    engine: Literal["auto", "compiled", "batched", "reference"] = "auto"
     trace_xbt: bool = False
     design: str | None = None
     grid: dict[str, list[Any]] = {}

@@ -136,7 +136,8 @@ class SampleBuffer:
         """Samples per robot that fit before the buffers grow."""
         return int(self.src.shape[1])
 
-    def _grow(self, needed: int) -> None:
+    def grow(self, needed: int) -> None:
+        """Make room for at least ``needed`` samples per robot (capacity doubles)."""
         cap = self.capacity
         while cap < needed:
             cap *= 2
@@ -165,7 +166,7 @@ class SampleBuffer:
         slot = self.count[robots]
         top = int(slot.max()) + 1
         if top > self.capacity:
-            self._grow(top)
+            self.grow(top)
         self.tick[robots, slot] = tick
         self.src[robots, slot] = src
         self.dst[robots, slot] = dst
@@ -180,7 +181,7 @@ class SampleBuffer:
         """Append one sample of one robot (the per-robot form of :meth:`append`)."""
         slot = int(self.count[robot])
         if slot + 1 > self.capacity:
-            self._grow(slot + 1)
+            self.grow(slot + 1)
         self.tick[robot, slot] = tick
         self.src[robot, slot] = src
         self.dst[robot, slot] = dst
@@ -239,6 +240,13 @@ class TickEvents:
         self._robots.append(np.full(1, robot, dtype=np.int32))
         self._kinds.append(np.full(1, kind, dtype=np.int8))
         self._values.append(np.full(1, value, dtype=np.float64))
+
+    def extend(self, robots: np.ndarray, kinds: np.ndarray, values: np.ndarray) -> None:
+        """Append events of one or more robots, each with its own kind (arrays of one length)."""
+        if robots.size:
+            self._robots.append(np.asarray(robots, dtype=np.int32))
+            self._kinds.append(np.asarray(kinds, dtype=np.int8))
+            self._values.append(np.asarray(values, dtype=np.float64))
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(robot, kind, value)`` ordered by robot, then in the order they happened."""

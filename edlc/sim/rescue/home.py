@@ -39,6 +39,14 @@ class Home(Protocol):
         """:meth:`epsilon_of` for one teacher index."""
         ...
 
+    def epsilons(self) -> np.ndarray:
+        """Every teacher's current exploration rate, then 0 (index -1: no teacher)."""
+        ...
+
+    def plan_tables(self) -> np.ndarray:
+        """``(P, K, n)`` the next-hop tables of every plan slot (what :meth:`next_hop` reads)."""
+        ...
+
     def next_hop(self, plan: np.ndarray, target: np.ndarray, node: np.ndarray) -> np.ndarray:
         """Next hop of each plan slot toward the target (-1 without plan or target)."""
         ...

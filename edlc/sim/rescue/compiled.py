@@ -1,0 +1,197 @@
+"""The compiled engine: the bundled rescue tree as one numba kernel per tick (``engine="compiled"``).
+
+:class:`CompiledRescue` ticks a :class:`~edlc.sim.rescue.leaves.RescueSwarm` through the tree of
+``edlc/data/xbt/rescue.json`` with the result of the batched evaluator, bit for bit (the engine
+differential tests compare whole recordings), at a fraction of its cost:
+
+1. the home branch, for the robots at home, with the batched leaves (``home_visit``: the school's
+   visit, which is the teachers' logic; ``drop_off`` for those carrying a victim);
+2. everything below it (pick-up, the way home, exploring, the ``move`` external choice with its
+   candidate edges and ``go``) for all other robots in one call of the compiled
+   :func:`~edlc.sim.rescue.kernels.rescue_tick`, in robot order.
+
+The order is the batched evaluator's: it too ticks the home branch for every robot at home before
+any robot's later branches, and nothing a robot does below home depends on another robot.
+
+:func:`compiled_support` says why a run cannot use it (another design, a world whose moves take
+several ticks, a recorded XBT trace); ``auto`` then picks the batched or reference engine.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from importlib import resources
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from edlc._jit import JIT
+from edlc.sim.rescue.kernels import max_events_per_robot, rescue_tick
+from edlc.xbt.engines import AUTO_THRESHOLD, Engine, make_evaluator
+from edlc.xbt.errors import XbtError
+from edlc.xbt.io import loads
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from edlc.sim.graph import NavGraph
+    from edlc.sim.rescue.leaves import RescueSwarm
+    from edlc.xbt.leaves import LeafRegistry
+    from edlc.xbt.nodes import Node
+
+__all__ = [
+    "RESCUE_ENGINES",
+    "CompiledRescue",
+    "compiled_support",
+    "rescue_design",
+    "rescue_engine",
+]
+
+
+@cache
+def rescue_design() -> Node:
+    """The root of the bundled rescue tree (``edlc/data/xbt/rescue.json``), the one compiled."""
+    text = resources.files("edlc").joinpath("data/xbt/rescue.json").read_text()
+    return loads(text, "json", filename="rescue.json").root
+
+
+def compiled_support(
+    tree: Node, *, world_kind: str, trace: bool, design_name: str | None = None
+) -> str | None:
+    """Why the compiled engine cannot run this swarm, or ``None`` if it can.
+
+    Args:
+        tree: The design's root.
+        world_kind: ``"graph"`` or ``"physics"``.
+        trace: Whether the run records every node visit (``/xbt/trace``).
+        design_name: The design's name, for the message (default: the root's name).
+    """
+    if tree != rescue_design():
+        name = design_name or tree.name or "root"
+        return f"the compiled engine runs the bundled rescue design only, not {name!r}"
+    if world_kind != "graph":
+        return f"the compiled engine runs the graph world only, not the {world_kind} world"
+    if trace:
+        return "the compiled engine does not record /xbt/trace (use --engine batched)"
+    return None
+
+
+class CompiledRescue:
+    """The rescue tree of a swarm as a compiled kernel (an :class:`~edlc.xbt.engines.Engine`).
+
+    Args:
+        n_agents: Swarm size.
+    """
+
+    mode: ClassVar[str] = "compiled"
+    jit: ClassVar[bool] = JIT
+    """Whether the kernel is compiled (``False`` under ``EDLC_NO_JIT=1``: plain Python)."""
+
+    def __init__(self, n_agents: int) -> None:
+        if n_agents < 1:
+            raise XbtError(f"n_agents must be >= 1, got {n_agents}")
+        self.n_agents = n_agents
+        self._done = np.zeros(n_agents, bool)
+        self._status = np.zeros(n_agents, np.int8)
+        self._reward = np.zeros(n_agents, np.float64)
+        self._graph: NavGraph | None = None
+        self._per_robot = 0
+        self._cand = np.zeros(1, np.int64)
+        self._events = (np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64))
+
+    def _fit(self, graph: NavGraph) -> None:
+        """Size the scratch and event buffers for the graph's largest out-degree."""
+        self._graph = graph
+        degree = int(graph.out_degree().max()) if graph.n_nodes else 0
+        self._per_robot = max_events_per_robot(degree)
+        self._cand = np.zeros(degree + 1, np.int64)
+        size = self.n_agents * self._per_robot
+        self._events = (np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
+
+    def tick(self, ctx: RescueSwarm, agents: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
+        """Tick every robot once: ``(status int8[N], reward float64[N])`` (arrays reused)."""
+        if agents is not None:
+            raise XbtError("the compiled engine ticks the whole swarm (agents=None)")
+        arrays, world = ctx.arrays, ctx.world
+        graph = world.graph
+        if graph is not self._graph:
+            self._fit(graph)
+        done, status = self._done, self._status
+        done.fill(False)
+        home = np.flatnonzero(arrays.node == graph.home)
+        if home.size:
+            ctx.home_visit(home)
+            delivering = home[arrays.carrying[home]]
+            if delivering.size:
+                ctx.drop_off(delivering)
+                done[delivering] = True
+        status.fill(1)  # SUCCEEDED: the robots done at home; the kernel writes the others
+        samples = ctx.samples
+        needed = int(samples.count.max()) + self._per_robot
+        if needed > samples.capacity:
+            samples.grow(needed)
+        school = ctx.school
+        ev_robot, ev_kind, ev_value = self._events
+        n_events = rescue_tick(
+            done, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
+            arrays.activity, arrays.reward, arrays.delivered, arrays.damage, arrays.recent,
+            ctx.random.u, world.site_mask, world.targets, graph.indptr, graph.indices,
+            graph.cost, school.plan_tables(), school.epsilons(), ctx.locate_p,
+            ctx.pickup_reward, ctx.retarget_p, ctx.failure_penalty, ctx.explore,
+            ctx.random_fallback, ctx.loop_guard, ctx.tick, samples.count, samples.tick,
+            samples.src, samples.dst, samples.cost, samples.failed, samples.teacher,
+            ev_robot, ev_kind, ev_value, status, self._cand,
+        )  # fmt: skip
+        if n_events:
+            ctx.events.extend(
+                ev_robot[:n_events].copy(), ev_kind[:n_events].copy(), ev_value[:n_events].copy()
+            )
+        np.copyto(self._reward, arrays.reward)
+        return status, self._reward
+
+    def reset(self, agents: np.ndarray | None = None, *, learning: bool = False) -> None:
+        """Nothing to reset: the rescue tree keeps no memory between ticks in the graph world."""
+
+
+RESCUE_ENGINES = ("auto", "compiled", "batched", "reference")
+"""The engines a rescue swarm can run on (``--engine``; identical results)."""
+
+
+def rescue_engine(
+    tree: Node,
+    leaves: LeafRegistry,
+    n_agents: int,
+    rng: np.random.Generator,
+    tracer: Any = None,
+    *,
+    mode: str = "auto",
+    world_kind: str = "graph",
+    threshold: int = AUTO_THRESHOLD,
+    design_name: str | None = None,
+) -> Engine | CompiledRescue:
+    """The engine of one rescue swarm: compiled where it applies, else the XBT engines.
+
+    Args:
+        tree: The design's root.
+        leaves: The world's rescue leaves (:func:`~edlc.sim.rescue.registry.leaf_registry`).
+        n_agents: Swarm size.
+        rng: The XBT's own draws (the batched and reference engines).
+        tracer: The ``/xbt/trace`` collector, or ``None``.
+        mode: One of :data:`RESCUE_ENGINES`. ``"auto"`` is the compiled engine when it applies
+            (:func:`compiled_support`) and numba compiles, else the XBT engines' own choice.
+        world_kind: The swarm's world (``"graph"`` or ``"physics"``).
+        threshold: Swarm size from which the XBT engines' ``auto`` is the batched evaluator.
+        design_name: The design's name (in the message of a refusal).
+
+    Raises:
+        XbtError: An unknown mode, or ``"compiled"`` for a swarm it cannot run (the reason).
+    """
+    if mode not in RESCUE_ENGINES:
+        raise XbtError(f"engine must be one of {', '.join(RESCUE_ENGINES)}, not {mode!r}")
+    if mode in ("auto", "compiled"):
+        why = compiled_support(
+            tree, world_kind=world_kind, trace=tracer is not None, design_name=design_name
+        )
+        if why is None and (mode == "compiled" or JIT):
+            return CompiledRescue(n_agents)
+        if mode == "compiled":
+            raise XbtError(str(why))
+    return make_evaluator(tree, leaves, n_agents, rng, tracer, mode=mode, threshold=threshold)

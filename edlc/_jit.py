@@ -17,7 +17,7 @@ import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["JIT", "JIT_UNAVAILABLE", "njit"]
+__all__ = ["JIT", "JIT_UNAVAILABLE", "announce_compile", "njit", "set_compile_notice"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -40,4 +40,31 @@ def njit(fn: F) -> F:
     """Compile ``fn`` with numba (``nopython``, cached, no fastmath), or return it as it is."""
     if not JIT:
         return fn
-    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(fn)  # type: ignore[return-value]
+
+
+_notice: Callable[[str], None] | None = None
+
+
+def set_compile_notice(notice: Callable[[str], None] | None) -> None:
+    """Where :func:`announce_compile` says that kernels are being compiled (``None``: nowhere)."""
+    global _notice
+    _notice = notice
+
+
+def _on_disk(kernel: Any) -> bool:
+    """Whether numba's cache holds compiled code of ``kernel`` (best effort: numba internals)."""
+    try:
+        return bool(os.path.exists(kernel._cache._cache_file._index_path))
+    except AttributeError:  # pragma: no cover - another numba layout: assume it is cached
+        return True
+
+
+def announce_compile(kernel: Any, what: str) -> None:
+    """Before the first call of ``kernel`` in this process: say so if it must be compiled.
+
+    Nothing is said when the kernels run as Python, are compiled already, or are in the cache.
+    """
+    if not JIT or _notice is None or kernel.signatures or _on_disk(kernel):
+        return
+    _notice(f"compiling {what} (the first run only; cached for later runs)")

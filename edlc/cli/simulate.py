@@ -105,10 +105,11 @@ def simulate(
     ] = None,
     trace_xbt: Annotated[bool, typer.Option(help="Record every XBT node visit.")] = False,
     engine: Annotated[
-        str, typer.Option(
+        str,
+        typer.Option(
             help="Engine: auto, compiled, batched or reference (identical results; auto is "
             "compiled wherever it applies)."
-        )
+        ),
     ] = "auto",
     registry: Annotated[
         Path | None,
@@ -178,6 +179,10 @@ def simulate(
     path = out or default_out(name, teachers, sc.seed, mix)
     progress_cb = None
     show = not quiet and not json_out
+    if not quiet:
+        from edlc._jit import set_compile_notice
+
+        set_compile_notice(lambda text: typer.echo(text, err=True))
     if show:
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn

@@ -7,6 +7,9 @@
 * :mod:`~edlc.sim.rescue.leaves`: :class:`RescueSwarm`, the batched leaves (the fast path).
 * :mod:`~edlc.sim.rescue.reference`: the same leaves for one robot in plain Python (the
   specification).
+* :mod:`~edlc.sim.rescue.kernels` and :mod:`~edlc.sim.rescue.compiled`: the compiled engine (the
+  rescue tree as one numba kernel) and :func:`~edlc.sim.rescue.compiled.rescue_engine`, which
+  picks a swarm's engine.
 * :mod:`~edlc.sim.rescue.registry`: :func:`leaf_registry`, both forms under the leaf names of the
   rescue XBTs (``edlc/data/xbt/``).
 """

@@ -1,4 +1,4 @@
-"""The compiled engine: the bundled rescue tree as one numba kernel per tick (``engine="compiled"``).
+"""The compiled engine (``engine="compiled"``): the bundled rescue tree as one numba kernel.
 
 :class:`CompiledRescue` ticks a :class:`~edlc.sim.rescue.leaves.RescueSwarm` through the tree of
 ``edlc/data/xbt/rescue.json`` with the result of the batched evaluator, bit for bit (the engine
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from edlc._jit import JIT
+from edlc._jit import JIT, announce_compile
 from edlc.sim.rescue.kernels import max_events_per_robot, rescue_tick
 from edlc.xbt.engines import AUTO_THRESHOLD, Engine, make_evaluator
 from edlc.xbt.errors import XbtError
@@ -88,6 +88,7 @@ class CompiledRescue:
     def __init__(self, n_agents: int) -> None:
         if n_agents < 1:
             raise XbtError(f"n_agents must be >= 1, got {n_agents}")
+        announce_compile(rescue_tick, "the compiled engine's tick kernel")
         self.n_agents = n_agents
         self._done = np.zeros(n_agents, bool)
         self._status = np.zeros(n_agents, np.int8)

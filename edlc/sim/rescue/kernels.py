@@ -44,7 +44,7 @@ def max_events_per_robot(max_degree: int) -> int:
 
 
 @njit
-def _set_target(i, new, target, recent):  # type: ignore[no-untyped-def]
+def _set_target(i, new, target, recent):
     """``_set_target``: a robot whose target changes forgets its recent nodes."""
     if target[i] != new:
         for k in range(recent.shape[1]):
@@ -53,7 +53,7 @@ def _set_target(i, new, target, recent):  # type: ignore[no-untyped-def]
 
 
 @njit
-def _move(  # type: ignore[no-untyped-def]
+def _move(
     i,
     node,
     target,
@@ -141,7 +141,7 @@ def _move(  # type: ignore[no-untyped-def]
     if (u[_EXPLORE_U, i] < epsilon or forced) and real > 1:
         other = np.int64(u[_EXPLORE_PICK, i] * real)
         a = 1 if fake else 0
-        b = a + min(other, real - 1)
+        b = a + (other if other < real - 1 else real - 1)
         swap = cand[a]
         cand[a] = cand[b]
         cand[b] = swap
@@ -183,7 +183,7 @@ def _move(  # type: ignore[no-untyped-def]
 
 
 @njit
-def rescue_tick(  # type: ignore[no-untyped-def]
+def rescue_tick(  # noqa: D417 (arguments described in groups)
     done,
     node,
     target,

@@ -44,145 +44,6 @@ def max_events_per_robot(max_degree: int) -> int:
 
 
 @njit
-def _set_target(i, new, target, recent):
-    """``_set_target``: a robot whose target changes forgets its recent nodes."""
-    if target[i] != new:
-        for k in range(recent.shape[1]):
-            recent[i, k] = -1
-    target[i] = new
-
-
-@njit
-def _move(
-    i,
-    node,
-    target,
-    teacher,
-    plan,
-    reward,
-    damage,
-    recent,
-    u,
-    targets,
-    indptr,
-    indices,
-    cost,
-    tables,
-    live_epsilon,
-    failure_penalty,
-    explore,
-    random_fallback,
-    loop_guard,
-    tick,
-    s_count,
-    s_tick,
-    s_src,
-    s_dst,
-    s_cost,
-    s_failed,
-    s_teacher,
-    ev_robot,
-    ev_kind,
-    ev_value,
-    n_ev,
-    cand,
-):
-    """The ``move`` external choice: ``candidate_edges``, then ``go`` until one succeeds.
-
-    Returns ``(succeeded, n_ev)``.
-    """
-    here = node[i]
-    goal_index = target[i]
-    group = 1 if goal_index > 0 else 0
-    slot = plan[i, group]
-    # _guarded_hop: the plan's next hop, distrusted when it leads back into the recent nodes.
-    hop = -1
-    if slot >= 0 and goal_index >= 0:
-        hop = tables[slot, goal_index, here]
-    loop = False
-    if loop_guard and hop >= 0:
-        goal = targets[max(goal_index, 0)]
-        hop_recent = False
-        goal_recent = False
-        for k in range(recent.shape[1]):
-            if recent[i, k] == hop:
-                hop_recent = True
-            if recent[i, k] == goal:
-                goal_recent = True
-        loop = hop_recent and here != goal and not goal_recent
-        if loop:
-            hop = -1
-    # candidate_edges: the hop first, then the other real out-neighbours in table order.
-    start, end = indptr[here], indptr[here + 1]
-    m = 0
-    fake = False
-    if hop >= 0:
-        cand[0] = hop
-        m = 1
-        found = False
-        for e in range(start, end):
-            v = indices[e]
-            if v == hop:
-                found = True
-            else:
-                cand[m] = v
-                m += 1
-        fake = not found
-    else:
-        for e in range(start, end):
-            cand[m] = indices[e]
-            m += 1
-    real = m - 1 if fake else m
-    forced = (loop or fake) if random_fallback else loop
-    who = teacher[i, group]
-    epsilon = 0.0
-    if explore:
-        epsilon = live_epsilon[who] if who >= 0 else live_epsilon[live_epsilon.shape[0] - 1]
-    if (u[_EXPLORE_U, i] < epsilon or forced) and real > 1:
-        other = np.int64(u[_EXPLORE_PICK, i] * real)
-        a = 1 if fake else 0
-        b = a + (other if other < real - 1 else real - 1)
-        swap = cand[a]
-        cand[a] = cand[b]
-        cand[b] = swap
-    # go, candidate by candidate: cross the edge if it exists, else a failure sample.
-    for c in range(m):
-        dst = cand[c]
-        src = node[i]
-        edge = -1
-        for e in range(indptr[src], indptr[src + 1]):
-            if indices[e] == dst:
-                edge = e
-                break
-        s = s_count[i]
-        s_tick[i, s] = tick
-        s_src[i, s] = src
-        s_dst[i, s] = dst
-        s_teacher[i, s] = who
-        s_count[i] = s + 1
-        ev_robot[n_ev] = i
-        if edge < 0:
-            s_cost[i, s] = failure_penalty
-            s_failed[i, s] = True
-            ev_kind[n_ev] = _FAILURE
-            ev_value[n_ev] = 0.0
-            n_ev += 1
-            continue
-        step = cost[edge]
-        s_cost[i, s] = step
-        s_failed[i, s] = False
-        recent[i, tick % RECENT] = src
-        node[i] = dst
-        damage[i] += step
-        reward[i] += -step
-        ev_kind[n_ev] = _MOVE
-        ev_value[n_ev] = -step
-        n_ev += 1
-        return True, n_ev
-    return False, n_ev
-
-
-@njit
 def rescue_tick(  # noqa: D417 (arguments described in groups)
     done,
     node,
@@ -248,6 +109,7 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
     """
     n_ev = 0
     n_sites = targets.shape[0] - 1
+    slots = recent.shape[1]
     for i in range(node.shape[0]):
         if done[i]:
             continue
@@ -264,29 +126,119 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
                 delivered[i] += pickup_reward
                 status[i] = _OK
                 continue
-        # when carrying: target_home; move
-        if carrying[i]:
-            _set_target(i, 0, target, recent)
-            activity[i] = _RETURN
-            moved, n_ev = _move(
-                i, node, target, teacher, plan, reward, damage, recent, u, targets, indptr,
-                indices, cost, tables, live_epsilon, failure_penalty, explore, random_fallback,
-                loop_guard, tick, s_count, s_tick, s_src, s_dst, s_cost, s_failed, s_teacher,
-                ev_robot, ev_kind, ev_value, n_ev, cand,
-            )  # fmt: skip
+        # Branch 0 (when carrying: target_home; move), then, if it fails or does not apply,
+        # branch 1 (target_victim; move). The move is written once, for both.
+        branch = 0 if carrying[i] else 1
+        while branch < 2:
+            if branch == 0:
+                new = 0
+                activity[i] = _RETURN
+            else:
+                new = target[i]
+                if target[i] < 1 or u[_RETARGET, i] < retarget_p:
+                    pick = np.int64(u[_RETARGET_PICK, i] * n_sites)
+                    new = 1 + (pick if pick < n_sites - 1 else n_sites - 1)
+                activity[i] = _EXPLORE
+            if target[i] != new:  # _set_target: a new target forgets the recent nodes
+                for k in range(slots):
+                    recent[i, k] = -1
+                target[i] = new
+            # -- move: candidate_edges, then go until one succeeds -------------------------
+            here = node[i]
+            goal_index = target[i]
+            group = 1 if goal_index > 0 else 0
+            slot = plan[i, group]
+            # _guarded_hop: the plan's next hop, distrusted when it leads back into the
+            # recent nodes
+            hop = -1
+            if slot >= 0 and goal_index >= 0:
+                hop = tables[slot, goal_index, here]
+            loop = False
+            if loop_guard and hop >= 0:
+                goal = targets[goal_index if goal_index > 0 else 0]
+                hop_recent = False
+                goal_recent = False
+                for k in range(slots):
+                    if recent[i, k] == hop:
+                        hop_recent = True
+                    if recent[i, k] == goal:
+                        goal_recent = True
+                loop = hop_recent and here != goal and not goal_recent
+                if loop:
+                    hop = -1
+            # candidate_edges: the hop first, then the other real out-neighbours in table order
+            start, end = indptr[here], indptr[here + 1]
+            m = 0
+            fake = False
+            if hop >= 0:
+                cand[0] = hop
+                m = 1
+                found = False
+                for e in range(start, end):
+                    v = indices[e]
+                    if v == hop:
+                        found = True
+                    else:
+                        cand[m] = v
+                        m += 1
+                fake = not found
+            else:
+                for e in range(start, end):
+                    cand[m] = indices[e]
+                    m += 1
+            real = m - 1 if fake else m
+            forced = (loop or fake) if random_fallback else loop
+            who = teacher[i, group]
+            epsilon = 0.0
+            if explore:
+                epsilon = live_epsilon[who] if who >= 0 else live_epsilon[live_epsilon.shape[0] - 1]
+            if (u[_EXPLORE_U, i] < epsilon or forced) and real > 1:
+                other = np.int64(u[_EXPLORE_PICK, i] * real)
+                a = 1 if fake else 0
+                b = a + (other if other < real - 1 else real - 1)
+                swap = cand[a]
+                cand[a] = cand[b]
+                cand[b] = swap
+            # go, candidate by candidate: cross the edge if it exists, else a failure sample
+            moved = False
+            for c in range(m):
+                dst = cand[c]
+                src = node[i]
+                edge = -1
+                for e in range(indptr[src], indptr[src + 1]):
+                    if indices[e] == dst:
+                        edge = e
+                        break
+                s = s_count[i]
+                s_tick[i, s] = tick
+                s_src[i, s] = src
+                s_dst[i, s] = dst
+                s_teacher[i, s] = who
+                s_count[i] = s + 1
+                ev_robot[n_ev] = i
+                if edge < 0:
+                    s_cost[i, s] = failure_penalty
+                    s_failed[i, s] = True
+                    ev_kind[n_ev] = _FAILURE
+                    ev_value[n_ev] = 0.0
+                    n_ev += 1
+                    continue
+                step = cost[edge]
+                s_cost[i, s] = step
+                s_failed[i, s] = False
+                recent[i, tick % RECENT] = src
+                node[i] = dst
+                damage[i] += step
+                reward[i] += -step
+                ev_kind[n_ev] = _MOVE
+                ev_value[n_ev] = -step
+                n_ev += 1
+                moved = True
+                break
             if moved:
                 status[i] = _OK
-                continue
-        # target_victim; move
-        if target[i] < 1 or u[_RETARGET, i] < retarget_p:
-            pick = np.int64(u[_RETARGET_PICK, i] * n_sites)
-            _set_target(i, 1 + min(pick, n_sites - 1), target, recent)
-        activity[i] = _EXPLORE
-        moved, n_ev = _move(
-            i, node, target, teacher, plan, reward, damage, recent, u, targets, indptr,
-            indices, cost, tables, live_epsilon, failure_penalty, explore, random_fallback,
-            loop_guard, tick, s_count, s_tick, s_src, s_dst, s_cost, s_failed, s_teacher,
-            ev_robot, ev_kind, ev_value, n_ev, cand,
-        )  # fmt: skip
-        status[i] = _OK if moved else _FAIL
+                break
+            if branch == 1:
+                status[i] = _FAIL
+            branch += 1
     return n_ev

@@ -36,18 +36,11 @@ JIT = JIT_UNAVAILABLE is None
 """Whether :func:`njit` compiles (False under ``EDLC_NO_JIT=1``)."""
 
 
-def njit(fn: F | None = None, *, inline: bool = False) -> Any:
-    """Compile ``fn`` with numba (``nopython``, cached, no fastmath), or return it as it is.
-
-    ``@njit(inline=True)`` inlines a helper into its callers (numba ``inline="always"``): no
-    call, and no reference counting of its array arguments per call.
-    """
-    if fn is None:
-        return lambda f: njit(f, inline=inline)
+def njit(fn: F) -> F:
+    """Compile ``fn`` with numba (``nopython``, cached, no fastmath), or return it as it is."""
     if not JIT:
         return fn
-    options = {"inline": "always"} if inline else {}
-    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True, **options)(fn)
+    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(fn)  # type: ignore[return-value]
 
 
 _notice: Callable[[str], None] | None = None

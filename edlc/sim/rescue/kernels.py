@@ -18,8 +18,6 @@ CPU). Reward events and samples are written into preallocated arrays; the caller
 
 from __future__ import annotations
 
-import numpy as np
-
 from edlc._jit import njit
 from edlc.codes import Activity, RewardKind
 from edlc.sim.rescue.arrays import RECENT
@@ -136,7 +134,7 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
             else:
                 new = target[i]
                 if target[i] < 1 or u[_RETARGET, i] < retarget_p:
-                    pick = np.int64(u[_RETARGET_PICK, i] * n_sites)
+                    pick = int(u[_RETARGET_PICK, i] * n_sites)
                     new = 1 + (pick if pick < n_sites - 1 else n_sites - 1)
                 activity[i] = _EXPLORE
             if target[i] != new:  # _set_target: a new target forgets the recent nodes
@@ -193,7 +191,7 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
             if explore:
                 epsilon = live_epsilon[who] if who >= 0 else live_epsilon[live_epsilon.shape[0] - 1]
             if (u[_EXPLORE_U, i] < epsilon or forced) and real > 1:
-                other = np.int64(u[_EXPLORE_PICK, i] * real)
+                other = int(u[_EXPLORE_PICK, i] * real)
                 a = 1 if fake else 0
                 b = a + (other if other < real - 1 else real - 1)
                 swap = cand[a]

@@ -82,7 +82,8 @@ def _decode(schema: str, payload: bytes) -> Any:
     # The minimum decode_messages needs for our own and Foxglove schemas: the name and the bytes.
     record = Schema(id=0, data=b"", encoding="protobuf", name=schema)
     message = Message(channel_id=0, log_time=0, data=payload, publish_time=0, sequence=0)
-    return decode_messages(record, "protobuf", [message])[0]
+    parsed = decode_messages(record, "protobuf", [message])
+    return parsed[0] if parsed else payload  # a payload that does not parse: compare its bytes
 
 
 def _field_difference(a: Any, b: Any) -> tuple[str, int | None, str]:

@@ -10,6 +10,7 @@ models, per visit for ``edlc.XbtTrace``, per point for ``foxglove.PointCloud``.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,8 +21,9 @@ from mcap.records import Message, Schema
 from mcap_protobuf.decoder import DecoderFactory
 
 from edlc.record import schemas as S
+from edlc.record.errors import InvalidRecordError
 
-__all__ = ["DEFAULT_TABLE", "decode_messages", "decode_tables"]
+__all__ = ["DEFAULT_TABLE", "decode_messages", "decode_tables", "parse_messages"]
 
 DEFAULT_TABLE = "default"
 Tables = dict[str, pd.DataFrame]
@@ -266,6 +268,14 @@ def _one_row_per_message(parsed: Sequence[Any], message_class: Any) -> Tables:
     return {DEFAULT_TABLE: _frame(cols)}
 
 
+class _BadMessages(ValueError):
+    """Raised by a decoder: these messages (indices) do not fit with the others."""
+
+    def __init__(self, indices: list[int]) -> None:
+        super().__init__(f"{len(indices)} messages do not fit")
+        self.indices = indices
+
+
 def _point_dtype(cloud: Any) -> np.dtype:
     kinds = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
     fields = [f for f in cloud.fields if f.type in kinds]
@@ -287,7 +297,11 @@ def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
         blocks.append(np.frombuffer(p.data[:usable], dtype=dt))
     n = np.array([len(b) for b in blocks], dtype=np.int64)
     cols: dict[str, Any] = {"tick": np.repeat(ticks, n), "robot": _index_within(n)}
-    names = blocks[0].dtype.names if blocks else ("x", "y", "z")
+    layouts = Counter(b.dtype.names for b in blocks)
+    names = layouts.most_common(1)[0][0] if blocks else ("x", "y", "z")
+    odd = [i for i, b in enumerate(blocks) if b.dtype.names != names]
+    if odd:  # one layout for the topic: a damaged message may have another
+        raise _BadMessages(odd)
     for name in names or ():
         cols[name] = (
             np.concatenate([b[name].astype(np.float64) for b in blocks]) if blocks else np.zeros(0)
@@ -325,8 +339,47 @@ _FOXGLOVE: dict[str, tuple[Any, Callable[[Sequence[Any], np.ndarray], Tables]]] 
 }
 
 
+def _parser(schema: Schema | None, encoding: str) -> Callable[[bytes], Any] | None:
+    """How to parse one payload: the own/Foxglove class, a decoder from the schema, or none."""
+    name = schema.name if schema is not None else ""
+    cls = S.OWN_SCHEMAS.get(name) or _FOXGLOVE.get(name, (None,))[0]
+    if cls is not None and encoding == "protobuf":
+        return cls.FromString  # type: ignore[no-any-return]
+    if schema is None:
+        return None
+    try:
+        return DecoderFactory().decoder_for(encoding, schema)
+    except Exception as exc:  # a damaged schema: its descriptors do not load
+        raise InvalidRecordError(
+            f"schema {name!r} (id {schema.id}) is damaged: {type(exc).__name__}: {exc}"
+        ) from None
+
+
+def parse_messages(
+    schema: Schema | None, encoding: str, messages: Sequence[Message]
+) -> tuple[list[Any], list[Message], int]:
+    """Parse payloads, skipping those that do not parse: ``(parsed, their messages, skipped)``."""
+    parse = _parser(schema, encoding)
+    if parse is None:
+        return [m.data for m in messages], list(messages), 0
+    try:
+        return [parse(m.data) for m in messages], list(messages), 0
+    except Exception:  # at least one damaged payload: parse one by one and skip the bad ones
+        pass
+    parsed, kept = [], []
+    for m in messages:
+        try:
+            parsed.append(parse(m.data))
+        except Exception:
+            continue
+        kept.append(m)
+    return parsed, kept, len(messages) - len(kept)
+
+
 def decode_messages(schema: Schema | None, encoding: str, messages: Sequence[Message]) -> list[Any]:
     """Decode messages to protobuf objects (own/Foxglove classes, else from the stored schema).
+
+    Payloads that do not parse are skipped (:func:`parse_messages` counts them).
 
     Args:
         schema: The channel's schema (``None`` for schemaless channels).
@@ -335,33 +388,16 @@ def decode_messages(schema: Schema | None, encoding: str, messages: Sequence[Mes
 
     Returns:
         Decoded messages; for non-protobuf channels, the raw payloads.
+
+    Raises:
+        InvalidRecordError: The schema is damaged.
     """
-    name = schema.name if schema is not None else ""
-    cls = S.OWN_SCHEMAS.get(name) or _FOXGLOVE.get(name, (None,))[0]
-    if cls is not None and encoding == "protobuf":
-        return [cls.FromString(m.data) for m in messages]
-    decoder = DecoderFactory().decoder_for(encoding, schema) if schema is not None else None
-    if decoder is None:
-        return [m.data for m in messages]
-    return [decoder(m.data) for m in messages]
+    return parse_messages(schema, encoding, messages)[0]
 
 
-def decode_tables(
-    schema: Schema | None, encoding: str, messages: Sequence[Message], dt_ns: int
+def _tables(
+    name: str, encoding: str, parsed: Sequence[Any], messages: Sequence[Message], dt_ns: int
 ) -> Tables:
-    """Decode the messages of one topic into its tables (``"default"`` is always present).
-
-    Args:
-        schema: The channel's schema.
-        encoding: The channel's message encoding.
-        messages: The topic's messages in file order.
-        dt_ns: Tick duration, to derive ``tick`` from ``log_time`` where the message has none.
-
-    Returns:
-        Table name -> DataFrame.
-    """
-    name = schema.name if schema is not None else ""
-    parsed = decode_messages(schema, encoding, messages)
     if name in _OWN and encoding == "protobuf":
         return _OWN[name](parsed)
     ticks = np.fromiter((m.log_time // dt_ns for m in messages), np.int64, len(messages))
@@ -373,3 +409,49 @@ def decode_tables(
         frame.insert(0, "tick", ticks)
         return {DEFAULT_TABLE: frame}
     return {DEFAULT_TABLE: _frame({"tick": ticks, "data": list(parsed)})}
+
+
+def decode_tables(
+    schema: Schema | None, encoding: str, messages: Sequence[Message], dt_ns: int
+) -> tuple[Tables, int]:
+    """Decode the messages of one topic into its tables (``"default"`` is always present).
+
+    Recorded values are not trusted: a message that does not parse, or whose values do not make
+    rows (arrays of different lengths, out-of-range numbers, a bad point layout), is skipped and
+    counted; the others are decoded.
+
+    Args:
+        schema: The channel's schema.
+        encoding: The channel's message encoding.
+        messages: The topic's messages in file order.
+        dt_ns: Tick duration, to derive ``tick`` from ``log_time`` where the message has none.
+
+    Returns:
+        ``(tables, skipped)``: table name -> DataFrame, and the number of messages skipped.
+
+    Raises:
+        InvalidRecordError: The schema is damaged.
+    """
+    name = schema.name if schema is not None else ""
+    parsed, kept, skipped = parse_messages(schema, encoding, messages)
+    alone_checked = False
+    while True:
+        try:
+            return _tables(name, encoding, parsed, kept, dt_ns), skipped
+        except _BadMessages as exc:  # the decoder named the messages that do not fit: drop them
+            bad = set(exc.indices)
+        except Exception as exc:
+            if alone_checked:  # every message decodes alone, not together: give up on the topic
+                raise InvalidRecordError(
+                    f"messages of schema {name!r} do not decode: {type(exc).__name__}: {exc}"
+                ) from None
+            alone_checked = True
+            bad = set()
+            for i, p in enumerate(parsed):  # keep the messages whose values decode alone
+                try:
+                    _tables(name, encoding, [p], [kept[i]], dt_ns)
+                except Exception:
+                    bad.add(i)
+        parsed = [p for i, p in enumerate(parsed) if i not in bad]
+        kept = [m for i, m in enumerate(kept) if i not in bad]
+        skipped += len(bad)

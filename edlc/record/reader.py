@@ -20,7 +20,7 @@ import pandas as pd
 from mcap.records import Message, Metadata
 
 from edlc.record import schemas as S
-from edlc.record.decode import DEFAULT_TABLE, decode_messages, decode_tables
+from edlc.record.decode import DEFAULT_TABLE, decode_tables, parse_messages
 from edlc.record.errors import (
     IncompleteRecordingWarning,
     InvalidRecordError,
@@ -115,6 +115,8 @@ class RunInfo:
         )
 
 
+_MAX_LOG_TIME = 2**63
+"""Log times from here on (292 years at 1 ns) are damaged: they do not fit int64 tick columns."""
 _MAX_DT_NS = 10**15
 """Longest tick a recording may declare (11.6 days): anything above is a damaged record."""
 
@@ -125,6 +127,7 @@ class Run:
     Attributes:
         path: The file.
         complete: The file was closed properly (it has a valid summary).
+        damaged: Some records of a complete file could not be read (see ``warnings``).
         data_complete: No message is missing (a truncation hit at most the summary).
         warnings: What went wrong while reading (empty for a complete file).
         metadata: Metadata record name -> its (raw, string) key/values.
@@ -160,8 +163,14 @@ class Run:
         self._schemas = raw.schemas
         self._channels = {c.topic: c for c in raw.channels.values()}
         by_channel: dict[int, list[Message]] = {}
+        late = 0
         for m in raw.messages:
+            if not 0 <= m.log_time < _MAX_LOG_TIME:  # a damaged time: no tick to file it under
+                late += 1
+                continue
             by_channel.setdefault(m.channel_id, []).append(m)
+        if late:
+            raw.messages = [m for m in raw.messages if 0 <= m.log_time < _MAX_LOG_TIME]
         self._messages = {raw.channels[cid].topic: msgs for cid, msgs in by_channel.items()}
         self.topics: dict[str, TopicInfo] = {}
         for topic, channel in sorted(self._channels.items()):
@@ -192,6 +201,18 @@ class Run:
             )
         elif raw.streamed:
             self.warnings.append(f"{raw.path} has no summary or chunk index: read by streaming")
+        if raw.damaged_chunks:
+            offset, why = raw.damaged_chunks[0]
+            self.warnings.append(
+                f"{raw.path}: {len(raw.damaged_chunks)} damaged chunk(s) skipped (the first at "
+                f"byte {offset}: {why}); their messages are lost, the rest was read"
+            )
+        if raw.stray_messages or late:
+            self.warnings.append(
+                f"{raw.path}: {raw.stray_messages + late} message(s) skipped: unknown channel "
+                "or a log time out of range"
+            )
+        self.damaged = bool(raw.damaged_chunks or raw.stray_messages or late)
 
     def _add_metadata(self, record: Metadata) -> None:
         self.metadata[record.name] = dict(record.metadata)
@@ -271,12 +292,20 @@ class Run:
         tables = self._tables.get(topic)
         if tables is None:
             channel = self._channels[topic]
-            tables = decode_tables(
-                self._schemas.get(channel.schema_id),
-                channel.message_encoding,
-                self._messages.get(topic, []),
-                self.dt_ns,
-            )
+            try:
+                tables, skipped = decode_tables(
+                    self._schemas.get(channel.schema_id),
+                    channel.message_encoding,
+                    self._messages.get(topic, []),
+                    self.dt_ns,
+                )
+            except InvalidRecordError as exc:
+                raise InvalidRecordError(f"{self.path}: topic {topic}: {exc}") from None
+            if skipped:
+                self._damaged(
+                    f"{self.path}: topic {topic}: {skipped} damaged message(s) skipped "
+                    f"(they do not parse or their values are invalid); the rest was read"
+                )
             self._tables[topic] = tables
         name = table or DEFAULT_TABLE
         if name not in tables:
@@ -295,11 +324,23 @@ class Run:
         """
         self._check_topic(topic)
         channel = self._channels[topic]
-        return decode_messages(
-            self._schemas.get(channel.schema_id),
-            channel.message_encoding,
-            self._messages.get(topic, []),
-        )
+        try:
+            parsed, _, skipped = parse_messages(
+                self._schemas.get(channel.schema_id),
+                channel.message_encoding,
+                self._messages.get(topic, []),
+            )
+        except InvalidRecordError as exc:
+            raise InvalidRecordError(f"{self.path}: topic {topic}: {exc}") from None
+        if skipped:
+            self._damaged(f"{self.path}: topic {topic}: {skipped} damaged message(s) skipped")
+        return parsed
+
+    def _damaged(self, text: str) -> None:
+        """Note (once) and warn that part of the file could not be read."""
+        if text not in self.warnings:
+            self.warnings.append(text)
+            warnings.warn(text, IncompleteRecordingWarning, stacklevel=3)
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else "incomplete"
@@ -340,7 +381,7 @@ def read_run(
     wanted = None if topics is None else set(topics)
     raw = scan(Path(path), wanted, start, end)
     run = Run(raw, start, end)
-    if warn and not run.complete:
+    if warn and (not run.complete or run.damaged):
         for text in run.warnings:
             warnings.warn(text, IncompleteRecordingWarning, stacklevel=2)
     return run

@@ -9,14 +9,16 @@ chunk index and a summary, plus an ``edlc.recovered`` metadata record saying wha
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from mcap.writer import Writer
 
-from edlc.record.errors import RecoverError
-from edlc.record.scan import scan
+from edlc.record.errors import RecordError, RecoverError
+from edlc.record.reader import RunInfo, read_run
+from edlc.record.scan import RUN_METADATA, scan
 
 __all__ = ["RecoveryReport", "recover"]
 
@@ -38,6 +40,7 @@ class RecoveryReport:
         bytes_read: Bytes of the source read intact.
         size: Size of the source.
         error: Why reading the source stopped early, if it did.
+        damaged_chunks: Chunks of a complete source skipped as damaged (CRC, compression).
     """
 
     source: Path
@@ -52,6 +55,7 @@ class RecoveryReport:
     bytes_read: int
     size: int
     error: str | None
+    damaged_chunks: int = 0
 
     @property
     def lost(self) -> bool:
@@ -70,11 +74,18 @@ class RecoveryReport:
             lines.append("nothing lost: the input was already complete")
         elif self.data_complete:
             lines.append("nothing lost: only the summary was missing (rebuilt)")
-        else:
+        elif self.size > self.bytes_read:
             lines.append(
                 f"lost: {self.size - self.bytes_read} bytes after byte {self.bytes_read}"
                 " could not be read (data written after the last flush)"
             )
+        else:  # killed right at a flush: every byte is there, the data section just has no end
+            lines.append(
+                "nothing lost that was written: the file ends at a record boundary (byte "
+                f"{self.bytes_read}); messages the run had not flushed yet never reached it"
+            )
+        if self.damaged_chunks:
+            lines.append(f"lost: {self.damaged_chunks} damaged chunk(s) of the input were skipped")
         return "\n".join(lines)
 
 
@@ -101,6 +112,12 @@ def recover(
     if dst.exists() and not overwrite:
         raise RecoverError(f"{dst} exists; pass --force (overwrite=True) to replace it")
     raw = scan(src)
+    run_record = [m for m in raw.metadata if m.name == RUN_METADATA]
+    if run_record:  # no CRC covers metadata: a damaged edlc.run would make the copy unreadable
+        try:
+            RunInfo.from_metadata(dict(run_record[-1].metadata))
+        except RecordError as exc:
+            raise RecoverError(f"{src}: cannot recover: {exc}; nothing written") from None
     tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
@@ -140,7 +157,7 @@ def recover(
             written = []
             for msg in raw.messages:
                 out_id = channel_ids.get(msg.channel_id)
-                if out_id is None:
+                if out_id is None or not 0 <= msg.log_time < 2**63:  # no channel, a bad time
                     continue
                 writer.add_message(out_id, msg.log_time, msg.data, msg.publish_time, msg.sequence)
                 written.append(msg.log_time)
@@ -156,6 +173,7 @@ def recover(
                 },
             )
             writer.finish()
+        _check_readable(tmp, src)
         os.replace(tmp, dst)
     finally:
         if tmp.exists():
@@ -173,4 +191,19 @@ def recover(
         bytes_read=raw.bytes_read,
         size=raw.size,
         error=raw.error,
+        damaged_chunks=len(raw.damaged_chunks),
     )
+
+
+def _check_readable(path: Path, source: Path) -> None:
+    """Read the recovered file back, every topic decoded; never hand out a file that fails."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run = read_run(path)
+            for topic in run.topics:
+                run.frame(topic)
+    except RecordError as exc:
+        raise RecoverError(
+            f"{source}: cannot recover: the copy would not be readable ({exc}); nothing written"
+        ) from None

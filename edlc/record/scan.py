@@ -18,11 +18,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
-from mcap.reader import SeekingReader
+from mcap.reader import SeekingReader, breakup_chunk
 from mcap.records import (
     Attachment,
     Channel,
+    Chunk,
+    ChunkIndex,
     DataEnd,
     Footer,
     Header,
@@ -82,6 +85,9 @@ class RawRecording:
         error: Why a streaming read stopped early (``None`` if it did not).
         streamed: The file was read by streaming (no usable summary).
         dt_ns: Tick duration from the ``edlc.run`` record (1 when there is none).
+        damaged_chunks: ``(offset, why)`` of every chunk skipped because it failed its CRC or
+            did not decompress or parse (a complete file; its messages are lost, the rest read).
+        stray_messages: Messages skipped because their channel is not in the summary.
     """
 
     path: Path
@@ -99,6 +105,8 @@ class RawRecording:
     error: str | None = None
     streamed: bool = False
     dt_ns: int = 1
+    damaged_chunks: list[tuple[int, str]] = field(default_factory=list)
+    stray_messages: int = 0
 
 
 def _check_magic(path: Path, f: BinaryIO, size: int) -> None:
@@ -169,17 +177,61 @@ def _seeking(
         if empty or (wanted is not None and not wanted):
             raw.messages = []
         else:
-            raw.messages = [
-                m
-                for _, _, m in reader.iter_messages(
-                    topics=wanted, starting_at=start, ending_before=end, log_time_order=False
-                )
-            ]
-    except Exception:  # a damaged summary or chunk: fall back to the streaming read
+            ids = (
+                None
+                if wanted is None
+                else {c.id for c in raw.channels.values() if c.topic in wanted}
+            )
+            raw.messages = _chunk_messages(raw, f, summary.chunk_indexes, ids, start, end)
+    except Exception:  # a damaged summary: fall back to the streaming read
         return False
-    raw.complete = raw.data_complete = True
+    raw.complete = True
+    raw.data_complete = not raw.damaged_chunks
     raw.bytes_read = raw.size
     return True
+
+
+def _chunk_messages(
+    raw: RawRecording,
+    f: BinaryIO,
+    indexes: list[ChunkIndex],
+    channel_ids: set[int] | None,
+    start: int | None,
+    end: int | None,
+) -> list[Message]:
+    """The messages of the chunks that may hold wanted ones, in file order, CRCs checked.
+
+    A chunk that fails its CRC, does not decompress or does not parse is skipped and noted in
+    ``raw.damaged_chunks``: its messages are lost, the other chunks are read.
+    """
+    out: list[Message] = []
+    for index in sorted(indexes, key=lambda i: i.chunk_start_offset):
+        if start is not None and index.message_end_time < start:
+            continue
+        if end is not None and index.message_start_time >= end:
+            continue
+        if channel_ids is not None and not channel_ids.intersection(index.message_index_offsets):
+            continue
+        try:
+            f.seek(index.chunk_start_offset + 1 + 8)
+            chunk = Chunk.read(ReadDataStream(f))
+            records = list(breakup_chunk(chunk, validate_crc=True))
+        except Exception as exc:  # CRC mismatch, bad compression, cut records: skip the chunk
+            raw.damaged_chunks.append((index.chunk_start_offset, f"{type(exc).__name__}: {exc}"))
+            continue
+        for record in records:
+            if not isinstance(record, Message):
+                continue
+            if record.channel_id not in raw.channels:
+                raw.stray_messages += 1
+                continue
+            if channel_ids is not None and record.channel_id not in channel_ids:
+                continue
+            if (start is None or record.log_time >= start) and (
+                end is None or record.log_time < end
+            ):
+                out.append(record)
+    return out
 
 
 def _streaming(

@@ -29,7 +29,7 @@ import pandas as pd
 
 from edlc.codes import Activity, names
 from edlc.record import schemas as S
-from edlc.record.decode import decode_messages
+from edlc.record.decode import parse_messages
 from edlc.record.errors import RecordError
 from edlc.record.reader import Run
 from edlc.record.scan import scan
@@ -291,13 +291,13 @@ class Playback:
         decoded: list[Any] = [None] * len(raw.messages)
         for cid, idx in by_channel.items():
             channel = raw.channels[cid]
-            values = decode_messages(
-                raw.schemas.get(channel.schema_id),
-                channel.message_encoding,
-                [raw.messages[i] for i in idx],
+            mine = [raw.messages[i] for i in idx]
+            parsed, kept, _ = parse_messages(
+                raw.schemas.get(channel.schema_id), channel.message_encoding, mine
             )
-            for i, v in zip(idx, values, strict=True):
-                decoded[i] = v
+            value_of = {id(m): v for m, v in zip(kept, parsed, strict=True)}
+            for i, m in zip(idx, mine, strict=True):  # a payload that does not parse: its bytes
+                decoded[i] = value_of.get(id(m), m.data)
         order = sorted(range(len(raw.messages)), key=lambda i: raw.messages[i].log_time)
         dt = self.run.dt_ns
         ticks = np.array([raw.messages[i].log_time // dt for i in order], dtype=np.int64)

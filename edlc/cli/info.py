@@ -35,6 +35,9 @@ def info(
             f"warning: {run} is incomplete (not closed properly); showing what could be "
             f"read. Repair it with: edlc recover {run} -o FIXED.mcap"
         )
+    for text in summary["warnings"]:
+        if "damaged" in text or "skipped" in text or "left out" in text:
+            print_err(f"warning: {text}")
     typer.echo(json_text(summary, sort_keys=True) if as_json else format_summary(summary))
 
 

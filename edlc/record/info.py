@@ -83,8 +83,10 @@ def run_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     p = Path(path)
     run: Run | None = None
+    head_warnings: list[str] = []
     if has_footer(p):
         head = read_run(p, topics=(), warn=False)
+        head_warnings = head.warnings
         stats = head.statistics
         if head.complete and stats is not None:  # counts and times from the summary
             episode_topics = head.topics_with_schema("edlc.EpisodeSummary")
@@ -112,7 +114,7 @@ def run_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
         "file": str(p),
         "size_bytes": run.size,
         "complete": run.complete,
-        "warnings": list(run.warnings),
+        "warnings": list(dict.fromkeys([*head_warnings, *run.warnings])),
         "status": end.get("status", "unfinished (no edlc.end record)"),
         "error": end.get("error"),
         "dt_ns": info.dt_ns,

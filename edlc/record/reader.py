@@ -80,7 +80,7 @@ class RunInfo:
         for key, raw in data.items():
             try:
                 values[key] = json.loads(raw)
-            except ValueError:
+            except (ValueError, RecursionError):
                 values[key] = raw
         known = {
             "dt_ns",
@@ -207,12 +207,18 @@ class Run:
                 f"{raw.path}: {len(raw.damaged_chunks)} damaged chunk(s) skipped (the first at "
                 f"byte {offset}: {why}); their messages are lost, the rest was read"
             )
+        if raw.damaged_attachments:
+            self.warnings.append(
+                f"{raw.path}: damaged attachment(s) left out: {', '.join(raw.damaged_attachments)}"
+            )
         if raw.stray_messages or late:
             self.warnings.append(
                 f"{raw.path}: {raw.stray_messages + late} message(s) skipped: unknown channel "
                 "or a log time out of range"
             )
-        self.damaged = bool(raw.damaged_chunks or raw.stray_messages or late)
+        self.damaged = bool(
+            raw.damaged_chunks or raw.damaged_attachments or raw.stray_messages or late
+        )
 
     def _add_metadata(self, record: Metadata) -> None:
         self.metadata[record.name] = dict(record.metadata)

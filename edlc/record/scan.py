@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -23,6 +24,7 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import SeekingReader, breakup_chunk
 from mcap.records import (
     Attachment,
+    AttachmentIndex,
     Channel,
     Chunk,
     ChunkIndex,
@@ -88,6 +90,7 @@ class RawRecording:
         damaged_chunks: ``(offset, why)`` of every chunk skipped because it failed its CRC or
             did not decompress or parse (a complete file; its messages are lost, the rest read).
         stray_messages: Messages skipped because their channel is not in the summary.
+        damaged_attachments: Attachments of a complete file left out: their CRC does not hold.
     """
 
     path: Path
@@ -106,6 +109,7 @@ class RawRecording:
     streamed: bool = False
     dt_ns: int = 1
     damaged_chunks: list[tuple[int, str]] = field(default_factory=list)
+    damaged_attachments: list[str] = field(default_factory=list)
     stray_messages: int = 0
 
 
@@ -132,7 +136,7 @@ def _dt_ns(metadata: list[Metadata]) -> int:
         if record.name == RUN_METADATA:
             try:
                 value = json.loads(record.metadata.get("dt_ns", "1"))
-            except ValueError:
+            except (ValueError, RecursionError):
                 return 1  # damaged: RunInfo.from_metadata names it when the run is read
             return value if isinstance(value, int) and value >= 1 else 1
     return 1
@@ -166,7 +170,7 @@ def _seeking(
         raw.channels = dict(summary.channels)
         raw.statistics = summary.statistics
         raw.metadata = list(reader.iter_metadata())
-        raw.attachments = list(reader.iter_attachments())
+        raw.attachments = _checked_attachments(raw, f, summary.attachment_indexes)
         raw.dt_ns = _dt_ns(raw.metadata)
         start, end = _bounds(raw.dt_ns, start, end)
         wanted = (
@@ -189,6 +193,25 @@ def _seeking(
     raw.data_complete = not raw.damaged_chunks
     raw.bytes_read = raw.size
     return True
+
+
+def _checked_attachments(
+    raw: RawRecording, f: BinaryIO, indexes: list[AttachmentIndex]
+) -> list[Attachment]:
+    """The attachments whose CRC holds, in file order; the others are noted as damaged."""
+    out = []
+    for index in sorted(indexes, key=lambda i: i.offset):
+        try:
+            f.seek(index.offset)
+            record = f.read(index.length)
+            (stored,) = struct.unpack("<I", record[-4:])
+            if record[0] != 0x09 or (stored and stored != zlib.crc32(record[9:-4])):
+                raise ValueError("CRC mismatch")
+            f.seek(index.offset + 9)
+            out.append(Attachment.read(ReadDataStream(f)))
+        except Exception as exc:
+            raw.damaged_attachments.append(f"{index.name} ({type(exc).__name__}: {exc})")
+    return out
 
 
 def _chunk_messages(

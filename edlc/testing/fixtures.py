@@ -62,8 +62,10 @@ def load_specs(folder: Path) -> list[FixtureSpec]:
     path = folder / "fixtures.toml"
     try:
         data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise EdlcError(f"{path}: {exc}") from None
+    except RecursionError:
+        raise EdlcError(f"{path}: invalid TOML: nested too deeply") from None
     return [
         FixtureSpec(
             name=name,

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from edlc.lifecycle.registry import store
-from edlc.lifecycle.registry.model import AliasMove, RegistryCorruptError
+from edlc.lifecycle.registry.model import AliasMove, RegistryCorruptError, strict_int
 
 __all__ = ["AliasState", "read_aliases", "read_history", "write_aliases"]
 
@@ -72,8 +72,10 @@ def read_aliases(teacher_dir: Path) -> AliasState:
     data = store.read_json(path, {})
     try:
         return AliasState(
-            aliases={str(k): int(v) for k, v in data.get("aliases", {}).items()},
-            previous={str(k): [int(x) for x in v] for k, v in data.get("previous", {}).items()},
+            aliases={str(k): strict_int(v, k) for k, v in data.get("aliases", {}).items()},
+            previous={
+                str(k): [strict_int(x, k) for x in v] for k, v in data.get("previous", {}).items()
+            },
         )
     except (AttributeError, TypeError, ValueError):
         raise RegistryCorruptError(f"{path}: malformed aliases file") from None

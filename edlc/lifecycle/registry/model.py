@@ -291,12 +291,14 @@ class VersionInfo:
     def from_manifest(cls, data: Mapping[str, Any], path: Path | None = None) -> VersionInfo:
         """Parse a manifest (raises :class:`RegistryCorruptError` if it is malformed)."""
         try:
+            if not isinstance(data, Mapping):
+                raise TypeError("not a JSON object")
             return cls(
-                name=str(data["name"]),
-                version=int(data["version"]),
-                kind=str(data["kind"]),
-                parent=None if data.get("parent") is None else int(data["parent"]),
-                digest=str(data["digest"]),
+                name=strict_str(data["name"], "name"),
+                version=strict_int(data["version"], "version"),
+                kind=strict_str(data["kind"], "kind"),
+                parent=None if data.get("parent") is None else strict_int(data["parent"], "parent"),
+                digest=strict_str(data["digest"], "digest"),
                 trainer=dict(data.get("trainer") or {}),
                 runs=tuple(RunRef.coerce(r) for r in data.get("runs") or ()),
                 metrics=dict(data.get("metrics") or {}),
@@ -304,7 +306,9 @@ class VersionInfo:
                 created=str(data.get("created", "")),
                 created_by=str(data.get("created_by", "")),
                 same_content_as=(
-                    None if data.get("same_content_as") is None else int(data["same_content_as"])
+                    None
+                    if data.get("same_content_as") is None
+                    else strict_int(data["same_content_as"], "same_content_as")
                 ),
                 artifact_meta=dict(data.get("artifact") or {}),
                 path=path,
@@ -312,6 +316,20 @@ class VersionInfo:
         except (KeyError, TypeError, ValueError, SpecError) as exc:
             where = f"{path / 'manifest.json'}: " if path is not None else ""
             raise RegistryCorruptError(f"{where}malformed manifest ({exc})") from None
+
+
+def strict_int(value: Any, name: str) -> int:
+    """A stored integer: an int, not a bool, a float or a string of digits."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name}: {value!r} is not an integer")
+    return value
+
+
+def strict_str(value: Any, name: str) -> str:
+    """A stored string: a str, not a number."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name}: {value!r} is not a string")
+    return value
 
 
 @dataclass(frozen=True)

@@ -160,6 +160,8 @@ def read_json(path: Path, default: Any = None) -> Any:
         raise RegistryCorruptError(
             f"{path}: invalid JSON ({exc.msg} at line {exc.lineno})"
         ) from None
+    except RecursionError:
+        raise RegistryCorruptError(f"{path}: invalid JSON (nested too deeply)") from None
 
 
 def append_jsonl(path: Path, record: Any) -> None:
@@ -190,7 +192,7 @@ def read_jsonl(path: Path) -> list[Any]:
     for line in raw.splitlines():
         try:
             records.append(json.loads(line))
-        except (json.JSONDecodeError, UnicodeDecodeError):
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
             continue
     return records
 

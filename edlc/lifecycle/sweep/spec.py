@@ -243,6 +243,8 @@ def load_sweep(path: str | Path, output: str | Path | None = None) -> Sweep:
         raise SweepError(f"{label}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{label}: invalid TOML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise SweepError(f"{label}: invalid TOML: nested too deeply") from None
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:

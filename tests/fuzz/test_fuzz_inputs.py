@@ -22,9 +22,10 @@ GOOD = {
 }
 
 
-def test_malformed_inputs_load_or_fail_cleanly(tmp_path, profile) -> None:
+def test_malformed_inputs_load_or_fail_cleanly(tmp_path, input_block) -> None:
     outcomes: Counter[tuple[str, str]] = Counter()
-    for seed in range(profile["input"]):
+    first, count = input_block
+    for seed in range(first, first + count):
         rng = np.random.default_rng(seed)
         kind = INPUT_KINDS[seed % len(INPUT_KINDS)]
         good = GOOD[kind][(seed // len(INPUT_KINDS)) % len(GOOD[kind])]

@@ -30,11 +30,12 @@ def _cases(n: int, offset: int = 0):
         yield seed, name, kind, data
 
 
-def test_damaged_recordings_read_or_fail_cleanly(tmp_path, profile) -> None:
+def test_damaged_recordings_read_or_fail_cleanly(tmp_path, mcap_block) -> None:
     outcomes: Counter[str] = Counter()
     kinds: Counter[str] = Counter()
     path = tmp_path / "case.mcap"
-    for seed, name, kind, data in _cases(profile["mcap"]):
+    first, count = mcap_block
+    for seed, name, kind, data in _cases(count, first):
         path.write_bytes(data)
         kinds[kind] += 1
         try:
@@ -43,14 +44,16 @@ def test_damaged_recordings_read_or_fail_cleanly(tmp_path, profile) -> None:
         except Exception as exc:  # a crash or a hang: the seed reproduces it
             pytest.fail(f"seed {seed} ({kind} of {name}): {type(exc).__name__}: {exc}")
         outcomes["read" if result == "read" else "error"] += 1
-    assert set(kinds) == set(MCAP_MUTATIONS)  # every kind of damage was tried
-    assert outcomes["read"] and outcomes["error"]  # some files stay readable, some do not
+    if count >= 100:
+        assert set(kinds) == set(MCAP_MUTATIONS)  # every kind of damage was tried
+        assert outcomes["read"] and outcomes["error"]  # some files stay readable, some do not
 
 
-def test_damaged_recordings_through_the_cli(tmp_path, profile) -> None:
+def test_damaged_recordings_through_the_cli(tmp_path, cli_block) -> None:
     runner = CliRunner()
     path = tmp_path / "case.mcap"
-    for seed, name, kind, data in _cases(profile["cli"], offset=100_000):
+    first, count = cli_block
+    for seed, name, kind, data in _cases(count, offset=100_000 + first):
         path.write_bytes(data)
         out = tmp_path / f"recovered-{seed}.mcap"
         for args in (["info", str(path)], ["recover", str(path), "-o", str(out)]):

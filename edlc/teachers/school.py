@@ -49,6 +49,7 @@ new plan is published at once and taken at the students' next home visits.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -281,7 +282,7 @@ class School:
             for t, teacher in enumerate(self.teachers):
                 mine = np.ones(len(samples), bool) if self.report_all else owner == t
                 if mine.any():
-                    batch = samples.select(mine)
+                    batch = samples if mine.all() else samples.select(mine)
                     teacher.learn(batch)
                     self.handed.append((t, batch))
                     for r, c in zip(
@@ -301,9 +302,11 @@ class School:
         after the visit of the same tick) must judge the plans the trip was made with.
         """
         for r, t in sorted(set(zip(robot.tolist(), owner.tolist(), strict=True))):
-            groups = np.flatnonzero(arrays.teacher[r] == t) if t >= 0 else np.zeros(0, np.int64)
-            if len(groups):
-                plan = self.book.plans[int(arrays.plan[r, groups[0]])]
+            if t < 0:
+                continue
+            row = arrays.teacher[r].tolist()
+            if t in row:  # the first group that follows t
+                plan = self.book.plans[int(arrays.plan[r, row.index(t)])]
                 self.used[r, t] = True
                 self.promised[r, t] = (plan.expected_reward, plan.expected_damage)
 
@@ -373,27 +376,33 @@ class School:
     def delivered(self, robots: np.ndarray, arrays: SwarmArrays) -> None:
         """Deliveries at home: update trust in the teachers the students followed, reset tallies."""
         lo, hi = TRUST_RANGE
-        for r in robots.tolist():
+        for r in robots.tolist():  # plain floats: a handful of robots, a handful of teachers
             reward, damage = float(arrays.delivered[r]), float(arrays.damage[r])
             ticks = self.tick - int(self.last_delivery[r])
             self.last_delivery[r] = self.tick
-            for t in np.flatnonzero(self.used[r]).tolist():
+            trust = self.trust[r].tolist()
+            baseline = float(self.baseline[r])
+            for t, used in enumerate(self.used[r].tolist()):
+                if not used:
+                    continue
                 self._observed.append((r, t, damage, ticks))
                 expected_reward, expected_damage = self.promised[r, t].tolist()
                 promised = expected_reward + expected_damage
                 factor = (reward + 1) / (promised + 1) * (expected_damage + 1) / (damage + 1)
-                if not (np.isfinite(factor) and factor > 0):
+                if not (math.isfinite(factor) and factor > 0):
                     continue
                 log_factor = portable_math.log(factor)
-                if np.isnan(self.baseline[r]):
-                    self.baseline[r] = log_factor
-                relative = log_factor - self.baseline[r]
-                self.baseline[r] += BASELINE_RATE * (log_factor - self.baseline[r])
-                self.trust[r, t] = min(hi, max(lo, self.trust[r, t] * portable_math.exp(relative)))
+                if math.isnan(baseline):
+                    baseline = log_factor
+                relative = log_factor - baseline
+                baseline += BASELINE_RATE * (log_factor - baseline)
+                trust[t] = min(hi, max(lo, trust[t] * portable_math.exp(relative)))
+            self.baseline[r] = baseline
             self.used[r] = False
-            top = self.trust[r].max()
+            top = max(trust)
             if top > 0:
-                self.trust[r] = np.maximum(self.trust[r] / top, lo)
+                trust = [max(v / top, lo) for v in trust]
+            self.trust[r] = trust
             arrays.delivered[r] = 0.0
             arrays.damage[r] = 0.0
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from school_helpers import DECISIONS, arrive_home, make_swarm, tiny_graph, trip
 
@@ -74,14 +74,24 @@ def test_honest_delivery_keeps_trust_and_braggart_loses_it_at_once():
         assert sch.trust[r, BRAGGART] == pytest.approx(f_braggart, rel=1e-12)
 
 
-def expected_trust(base: float, deliveries: list[tuple[int, float]]) -> np.ndarray:
-    """The trust row of a student after ``deliveries`` (teacher's factor each), by the rule."""
+def expected_trust(
+    base: float, deliveries: list[tuple[int, float]], clamped: list[bool] | None = None
+) -> np.ndarray:
+    """The trust row of a student after ``deliveries`` (teacher's factor each), by the rule.
+
+    ``clamped`` (if given) gets one entry per delivery: whether the trust hit a bound.
+    """
     lo, hi = TRUST_RANGE
     trust, baseline = np.full(2, base), None
     for who, f in deliveries:
         if baseline is None:
             baseline = np.log(f)  # the first delivery starts the running mean
-        trust[who] = min(hi, max(lo, trust[who] * f / np.exp(baseline)))
+        raw = trust[who] * f / np.exp(baseline)
+        # a value within rounding of a clamp bound: the rule and this model may clamp differently
+        assume(not any(abs(raw / bound - 1) < 1e-9 for bound in (lo, hi)))
+        trust[who] = min(hi, max(lo, raw))
+        if clamped is not None:
+            clamped.append(not lo < raw < hi)
         baseline += BASELINE_RATE * (np.log(f) - baseline)
         trust = np.maximum(trust / trust.max(), lo)
     return trust
@@ -104,12 +114,14 @@ def test_one_delivery_changes_the_trust_ratio_by_the_formula(trips, base, promis
     for k, (who, damage) in enumerate(trips, start=1):
         ratio = sch.trust[0, who] / sch.trust[0, 1 - who]
         deliver(swarm, sch, 0, who, damage, tick=k)
-        np.testing.assert_allclose(sch.trust[0], expected_trust(base, factors[:k]), rtol=1e-9)
+        clamps: list[bool] = []
+        expected = expected_trust(base, factors[:k], clamps)
+        np.testing.assert_allclose(sch.trust[0], expected, rtol=1e-9)
         assert sch.trust[0].max() == 1.0  # relative: the most trusted teacher has trust 1
         assert swarm.arrays.delivered[0] == 0.0 and swarm.arrays.damage[0] == 0.0
         if k == 1:  # the first delivery is the baseline: the ratio does not move
             assert sch.trust[0].tolist() == [1.0, 1.0]
-        elif sch.trust[0].min() > 10 * TRUST_RANGE[0]:  # (no clamping at the floor)
+        elif sch.trust[0].min() > 10 * TRUST_RANGE[0] and not any(clamps[:k]):  # no clamping
             # one delivery changes the ratio by factor / baseline, the baseline being the
             # running mean of the log factors before it
             logs = [np.log(f) for _, f in factors[: k - 1]]

@@ -196,16 +196,18 @@ class SampleBuffer:
         Samples are ordered by robot, then by time.
         """
         counts = self.count[robots]
-        mask = np.arange(self.capacity)[None, :] < counts[:, None]
+        rows = np.repeat(robots, counts)  # only the filled slots are gathered, not whole rows
+        starts = np.cumsum(counts) - counts
+        cols = np.arange(rows.size) - np.repeat(starts, counts)
         out = Samples(
-            src=self.src[robots][mask],
-            dst=self.dst[robots][mask],
-            cost=self.cost[robots][mask],
-            failed=self.failed[robots][mask],
-            robot=np.repeat(robots.astype(np.int32), counts),
-            tick=self.tick[robots][mask],
+            src=self.src[rows, cols],
+            dst=self.dst[rows, cols],
+            cost=self.cost[rows, cols],
+            failed=self.failed[rows, cols],
+            robot=rows.astype(np.int32),
+            tick=self.tick[rows, cols],
         )
-        teacher = self.teacher[robots][mask]
+        teacher = self.teacher[rows, cols]
         self.count[robots] = 0
         return out, teacher
 

@@ -23,6 +23,7 @@ from edlc.cli import (
     replay,
     report,
     retrain,
+    scenario,
     simulate,
     sweep,
     xbt,
@@ -48,6 +49,7 @@ app = typer.Typer(
 # One module per command or command group, each with ``register(app)``; the order is --help's.
 COMMANDS = (
     simulate,
+    scenario,
     replay,
     diff,
     info,

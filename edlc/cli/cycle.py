@@ -9,24 +9,37 @@ from typing import Annotated, Any
 import typer
 
 from edlc.cli.common import cli_errors, json_text
+from edlc.cli.options import (
+    EPISODES,
+    NODES,
+    OUTPUT,
+    QUIET,
+    ROBOTS,
+    SCENARIO,
+    SEED,
+    SETS,
+    TICKS,
+    load_cli_scenario,
+)
 
 __all__ = ["register"]
 
 
 def cycle_command(
     iterations: Annotated[int, typer.Option(min=1, help="Turns of the cycle.")] = 3,
-    scenario: Annotated[
-        str, typer.Option("--scenario", "-s", help="Preset or scenario TOML file.")
-    ] = "paper-catastrophic",
+    scenario: SCENARIO = "paper-catastrophic",
     teacher: Annotated[str, typer.Option("--teacher", "-t", help="Registry name.")] = "dp",
     kind: Annotated[str, typer.Option(help="Kind of version 1 if the registry has none.")] = "dp",
     gate: Annotated[
         bool, typer.Option(help="Promote only candidates that beat the deployed version.")
     ] = False,
     eval_episodes: Annotated[int, typer.Option(min=1, help="Episodes per gate evaluation.")] = 5,
-    episodes: Annotated[int | None, typer.Option(help="Episodes per run.")] = None,
-    robots: Annotated[int | None, typer.Option(help="Swarm size.")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of the world and the first run.")] = None,
+    robots: ROBOTS = None,
+    nodes: NODES = None,
+    episodes: EPISODES = None,
+    ticks: TICKS = None,
+    seed: SEED = None,
+    sets: SETS = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder of runs and ledger.")] = Path(
         "runs/cycle"
     ),
@@ -34,30 +47,30 @@ def cycle_command(
         Path | None,
         typer.Option(help="Teacher registry (default ./.edlc/registry).", envvar="EDLC_REGISTRY"),
     ] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the ledger as JSON.")] = False,
+    quiet: QUIET = False,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print the ledger as JSON.", rich_help_panel=OUTPUT)
+    ] = False,
 ) -> None:
     """Run the EDLC cycle and print its ledger.
 
     Examples:
       edlc cycle --iterations 3 --scenario paper-catastrophic
       edlc cycle -s small --iterations 2 --gate --registry /tmp/reg
+      edlc cycle -s paper-catastrophic --episodes 6 --set damage.0.after_episode=3
     """
     from rich.console import Console
     from rich.table import Table
 
     from edlc.lifecycle.cycle import run_cycle
-    from edlc.sim.scenario import load_scenario
 
-    overrides = {
-        k: v
-        for k, v in (("episodes", episodes), ("robots", robots), ("seed", seed))
-        if v is not None
-    }
-    sc = load_scenario(scenario, overrides)
+    sc = load_cli_scenario(
+        scenario, sets, robots=robots, nodes=nodes, episodes=episodes, ticks=ticks, seed=seed
+    )
     err = Console(stderr=True)
 
     def progress(entry: Any) -> None:
-        if not json_out:
+        if not json_out and not quiet:
             err.print(
                 f"iteration {entry.iteration}: {entry.deployed} early "
                 f"{entry.reward_early:,.0f} -> {entry.candidate} {entry.decision}"
@@ -76,6 +89,8 @@ def cycle_command(
     )
     if json_out:
         typer.echo(json_text([asdict(e) for e in ledger], default=str))
+        return
+    if quiet:
         return
     table = Table(
         title=f"EDLC cycle on {sc.name} (ledger: {out / 'ledger.json'})", title_justify="left"

@@ -9,6 +9,23 @@ from typing import Annotated, Any
 import typer
 
 from edlc.cli.common import cli_errors, json_text
+from edlc.cli.options import (
+    EPISODES,
+    NODES,
+    OUTPUT,
+    PHYSICS,
+    QUIET,
+    ROBOTS,
+    SCENARIO,
+    SCENARIO_PANEL,
+    SEED,
+    SETS,
+    TEACHERS_PANEL,
+    TICKS,
+    Engine,
+    World,
+    load_cli_scenario,
+)
 
 __all__ = ["register"]
 
@@ -51,15 +68,7 @@ def _summary_table(result: Any) -> Any:
 
 
 def simulate(
-    scenario: Annotated[
-        str,
-        typer.Option(
-            "--scenario",
-            "-s",
-            help="Preset (paper-static, paper-catastrophic, "
-            "paper-gradual, small) or a scenario TOML file.",
-        ),
-    ] = "paper-static",
+    scenario: SCENARIO = "paper-static",
     teacher: Annotated[
         list[str] | None,
         typer.Option(
@@ -67,56 +76,79 @@ def simulate(
             "-t",
             help="Teacher(s): oracle, dp, dp-black, dp-red, braggart (see below), or "
             "NAME@VERSION from the registry; a comma list or repeated runs one swarm per teacher.",
+            rich_help_panel=TEACHERS_PANEL,
         ),
     ] = None,
-    mix: Annotated[bool, typer.Option(help="One swarm choosing among all teachers.")] = False,
-    robots: Annotated[int | None, typer.Option(help="Swarm size (overrides the scenario).")] = None,
-    nodes: Annotated[int | None, typer.Option(help="Graph nodes.")] = None,
-    episodes: Annotated[int | None, typer.Option(help="Episodes.")] = None,
-    ticks: Annotated[int | None, typer.Option(help="Ticks per episode.")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed (overrides the scenario).")] = None,
+    mix: Annotated[
+        bool,
+        typer.Option(help="One swarm choosing among all teachers.", rich_help_panel=TEACHERS_PANEL),
+    ] = False,
+    robots: ROBOTS = None,
+    nodes: NODES = None,
+    episodes: EPISODES = None,
+    ticks: TICKS = None,
+    seed: SEED = None,
+    sets: SETS = None,
     world: Annotated[
-        str | None,
+        World | None,
         typer.Option(
             help="World: graph (one edge per tick) or physics (pymunk bodies driving the edges' "
-            "corridors)."
+            "corridors).",
+            rich_help_panel=SCENARIO_PANEL,
         ),
     ] = None,
     physics_dt: Annotated[
-        float | None, typer.Option("--physics-dt", help="Physics step in seconds (physics world).")
+        float | None,
+        typer.Option("--physics-dt", help="Physics step in seconds.", rich_help_panel=PHYSICS),
     ] = None,
     robot_radius: Annotated[
-        float | None, typer.Option(help="Robot radius in graph units (physics world).")
+        float | None, typer.Option(help="Robot radius in graph units.", rich_help_panel=PHYSICS)
     ] = None,
     speed: Annotated[
-        float | None, typer.Option(help="Robot speed in graph units per tick (physics world).")
+        float | None,
+        typer.Option(help="Robot speed in graph units per tick.", rich_help_panel=PHYSICS),
     ] = None,
     substeps: Annotated[
-        int | None, typer.Option(help="Physics steps per tick (physics world).")
+        int | None, typer.Option(help="Physics steps per tick.", rich_help_panel=PHYSICS)
     ] = None,
     design: Annotated[
-        Path | None, typer.Option(help="XBT design file (default: the bundled rescue tree).")
+        Path | None,
+        typer.Option(
+            help="XBT design file (default: the bundled rescue tree).",
+            rich_help_panel=TEACHERS_PANEL,
+        ),
     ] = None,
+    registry: Annotated[
+        Path | None,
+        typer.Option(
+            help="Teacher registry (default ./.edlc/registry).",
+            envvar="EDLC_REGISTRY",
+            rich_help_panel=TEACHERS_PANEL,
+        ),
+    ] = None,
+    engine: Annotated[
+        Engine,
+        typer.Option(
+            help="Engine (identical results; auto is compiled wherever it applies).",
+            rich_help_panel=TEACHERS_PANEL,
+        ),
+    ] = Engine.auto,
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", help="Output MCAP file (default runs/<scenario>-<teacher>-s<seed>.mcap)."
+            "--out",
+            "-o",
+            help="Output MCAP file (default runs/<scenario>-<teacher>-s<seed>.mcap).",
+            rich_help_panel=OUTPUT,
         ),
     ] = None,
-    trace_xbt: Annotated[bool, typer.Option(help="Record every XBT node visit.")] = False,
-    engine: Annotated[
-        str,
-        typer.Option(
-            help="Engine: auto, compiled, batched or reference (identical results; auto is "
-            "compiled wherever it applies)."
-        ),
-    ] = "auto",
-    registry: Annotated[
-        Path | None,
-        typer.Option(help="Teacher registry (default ./.edlc/registry).", envvar="EDLC_REGISTRY"),
-    ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no summary.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    trace_xbt: Annotated[
+        bool, typer.Option(help="Record every XBT node visit.", rich_help_panel=OUTPUT)
+    ] = False,
+    quiet: QUIET = False,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print the summary as JSON.", rich_help_panel=OUTPUT)
+    ] = False,
 ) -> None:
     """Run a scenario with a swarm and its teachers, and record every tick to MCAP.
 
@@ -126,6 +158,7 @@ def simulate(
       edlc simulate -s small --episodes 3 -o runs/try.mcap
       edlc simulate --world physics --robots 50 --episodes 10
       edlc simulate -s paper-gradual -t dp-red,dp-black --mix
+      edlc simulate -s paper-catastrophic --episodes 6 --set damage.0.after_episode=3
 
     Teachers (docs/teachers.md):
       oracle    the true map, epsilon 0, never learns (stale after damage)
@@ -141,38 +174,34 @@ def simulate(
     """
     from edlc.experiment import RunConfig, run
     from edlc.lifecycle.registry import open_registry
-    from edlc.sim.rescue.compiled import RESCUE_ENGINES
-    from edlc.sim.scenario import load_scenario
     from edlc.teachers.factory import parse_teacher_list
     from edlc.xbt.io import load
 
-    if engine not in RESCUE_ENGINES:
-        raise typer.BadParameter(
-            f"{engine!r} is not one of {', '.join(RESCUE_ENGINES)}", param_hint="--engine"
-        )
-    if world is not None and world not in ("graph", "physics"):
-        raise typer.BadParameter(f"{world!r} is not one of graph, physics", param_hint="--world")
-    overrides = {
-        k: v
-        for k, v in (
-            ("robots", robots),
-            ("nodes", nodes),
-            ("episodes", episodes),
-            ("ticks", ticks),
-            ("seed", seed),
-            ("world", world),
-            ("physics.dt", physics_dt),
-            ("physics.robot_radius", robot_radius),
-            ("physics.speed", speed),
-            ("physics.substeps", substeps),
-        )
-        if v is not None
-    }
-    sc = load_scenario(scenario, overrides)
+    sc = load_cli_scenario(
+        scenario,
+        sets,
+        {
+            "world": None if world is None else world.value,
+            "physics.dt": physics_dt,
+            "physics.robot_radius": robot_radius,
+            "physics.speed": speed,
+            "physics.substeps": substeps,
+        },
+        robots=robots,
+        nodes=nodes,
+        episodes=episodes,
+        ticks=ticks,
+        seed=seed,
+    )
     teachers = parse_teacher_list(teacher or ["dp"])
     kwargs: dict[str, Any] = {} if design is None else {"design": load(design)}
     config = RunConfig(
-        scenario=sc, teachers=tuple(teachers), mix=mix, trace_xbt=trace_xbt, engine=engine, **kwargs
+        scenario=sc,
+        teachers=tuple(teachers),
+        mix=mix,
+        trace_xbt=trace_xbt,
+        engine=engine.value,
+        **kwargs,
     )
     source = open_registry(registry)  # opened here, read only for NAME@VERSION teachers
     name = Path(scenario).stem if scenario.endswith(".toml") else scenario

@@ -14,7 +14,11 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 __all__ = ["load_scenario"]
 
 
-def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+def load_scenario(
+    name_or_path: str | Path,
+    overrides: Mapping[str, Any] | None = None,
+    labels: Mapping[str, str] | None = None,
+) -> Scenario:
     """Load a preset by name or a TOML file, then apply dotted overrides.
 
     A file may say ``base = "<preset or relative path>"`` to start from another scenario; its
@@ -24,6 +28,8 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     Args:
         name_or_path: A preset name (see ``PRESETS``) or a path to a ``.toml`` file.
         overrides: Dotted keys to values, applied last (e.g. from CLI flags).
+        labels: How messages name an override key (e.g. ``--set damage.0.after_episode=3``);
+            default ``override``.
 
     Returns:
         The validated scenario.
@@ -33,5 +39,6 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     """
     data, source = resolve(name_or_path)
     overrides = dict(overrides or {})
-    apply_overrides(data, overrides)
-    return validate_data(data, source, set(overrides))
+    apply_overrides(data, overrides, labels)
+    named = {k: (labels or {}).get(k, "override") for k in overrides}
+    return validate_data(data, source, named)

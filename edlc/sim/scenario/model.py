@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -23,8 +24,6 @@ from edlc.sim.generate import damage, default_sites, generate_graph, teacher_map
 from edlc.sim.scenario.canonical import dump_toml
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
-    from collections.abc import Mapping
-
     import numpy as np
 
     from edlc.sim.graph import NavGraph
@@ -321,14 +320,17 @@ def _describe(err: Mapping[str, Any]) -> str:
 
 
 def validate_data(
-    data: Mapping[str, Any], source: str, overridden: set[str] | None = None
+    data: Mapping[str, Any],
+    source: str,
+    overridden: set[str] | Mapping[str, str] | None = None,
 ) -> Scenario:
     """Validate raw scenario data; every problem in one :class:`ScenarioError` line.
 
     Args:
         data: Raw (plain) scenario data.
         source: Label of the data in messages (file name, preset name).
-        overridden: Dotted keys set by overrides (their problems are labelled ``override``).
+        overridden: Dotted keys set by overrides: their problems are labelled ``override``, or,
+            for a mapping, with the key's label (e.g. ``--set victims.locate_p=2``).
 
     Raises:
         ScenarioError: The data is not a valid scenario.
@@ -347,30 +349,42 @@ def validate_data(
                 loc = ".".join(p for p in (loc, located[1]) if p)
                 msg = located[2]
             label = source
-            if overridden and any(loc == k or loc.startswith(k + ".") for k in overridden):
-                label = "override"
+            for k in overridden or ():
+                if loc == k or loc.startswith(k + "."):
+                    label = overridden[k] if isinstance(overridden, Mapping) else "override"
+                    break
             parts.append(f"{label}: {loc}: {msg}" if loc else f"{label}: {msg}")
         raise ScenarioError("; ".join(parts)) from None
 
 
-def apply_overrides(data: dict[str, Any], overrides: Mapping[str, Any]) -> None:
+def apply_overrides(
+    data: dict[str, Any], overrides: Mapping[str, Any], labels: Mapping[str, str] | None = None
+) -> None:
     """Set dotted keys (``{"victims.locate_p": 0.5}``, ``damage.0.p_add``) in raw data, in place.
+
+    Args:
+        data: Raw scenario data.
+        overrides: Dotted key -> value.
+        labels: How to name a key in messages (default ``override KEY``).
 
     Raises:
         ScenarioError: A key walks into a missing list element or through a non-table.
     """
     for dotted, value in overrides.items():
+        name = (labels or {}).get(dotted, f"override {dotted}")
         keys = str(dotted).split(".")
+        if not all(keys):
+            raise ScenarioError(f"{name}: {dotted!r} is not a dotted key")
         node: Any = data
         for depth, key in enumerate(keys):
             last = depth == len(keys) - 1
             where = ".".join(keys[: depth + 1])
             if isinstance(node, list):
                 if not key.isdigit() or int(key) >= len(node):
-                    raise ScenarioError(f"override {dotted}: no element {where}")
+                    raise ScenarioError(f"{name}: no element {where}")
                 key = int(key)  # type: ignore[assignment]
             elif not isinstance(node, dict):
-                raise ScenarioError(f"override {dotted}: {'.'.join(keys[:depth])} is not a table")
+                raise ScenarioError(f"{name}: {'.'.join(keys[:depth])} is not a table")
             if last:
                 node[key] = value
             else:

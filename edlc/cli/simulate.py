@@ -158,7 +158,7 @@ def simulate(
       edlc simulate -s small --episodes 3 -o runs/try.mcap
       edlc simulate --world physics --robots 50 --episodes 10
       edlc simulate -s paper-gradual -t dp-red,dp-black --mix
-      edlc simulate -s paper-catastrophic --episodes 6 --set damage.0.after_episode=3
+      edlc simulate -s paper-catastrophic --set damage.0.after_episode=3
 
     Teachers (docs/teachers.md):
       oracle    the true map, epsilon 0, never learns (stale after damage)

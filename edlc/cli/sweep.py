@@ -10,6 +10,7 @@ from typing import Annotated, Any
 import typer
 
 from edlc.cli.common import cli_errors, json_text, print_err
+from edlc.cli.options import SETS, parse_sets
 
 __all__ = ["register", "sweep"]
 
@@ -201,10 +202,15 @@ def sweep(
             show_default=False,
         ),
     ] = None,
+    sets: SETS = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no table.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
-    """Run the points of a sweep spec that are not recorded yet, and aggregate the results."""
+    """Run the points of a sweep spec that are not recorded yet, and aggregate the results.
+
+    Every point is checked before the first one runs (and by --dry-run). --set KEY=VALUE sets a
+    scenario parameter of every point (over the spec's [overrides]; the grid's values win).
+    """
     from edlc.lifecycle.sweep import Backend, load_sweep, run_sweep
 
     if scheduler is not None and dask_local is not None:
@@ -222,7 +228,7 @@ def sweep(
         )
     if limit is not None and limit < 0:
         raise typer.BadParameter("must be >= 0", param_hint="--limit")
-    loaded = load_sweep(spec, output)
+    loaded = load_sweep(spec, output, parse_sets(sets)[0])
     if dry_run:
         _dry_run(loaded, limit, as_json)
         return

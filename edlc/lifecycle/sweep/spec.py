@@ -28,6 +28,7 @@ from __future__ import annotations
 import difflib
 import itertools
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -215,19 +216,26 @@ def _one_line_errors(exc: ValidationError, source: str) -> str:
 
 
 # ---------------------------------------------------------------------------- loading
-def load_sweep(path: str | Path, output: str | Path | None = None) -> Sweep:
-    """Read, check and expand a sweep spec.
+def load_sweep(
+    path: str | Path,
+    output: str | Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> Sweep:
+    """Read, check and expand a sweep spec; every point is validated before anything runs.
 
     Args:
         path: The spec (``.toml``).
         output: Output folder instead of the spec's ``output`` (relative to the current
             folder, like any command-line path).
+        overrides: Dotted scenario parameters for every point, over the spec's ``[overrides]``
+            (e.g. ``edlc sweep --set``); a point's own grid values still win.
 
     Returns:
         The sweep: the grid's points in cross-product order, then the ``[[points]]``.
 
     Raises:
-        SweepError: Unreadable or invalid spec, unknown scenario or design, duplicate points.
+        SweepError: Unreadable or invalid spec, unknown scenario or design, duplicate points, or
+            a point whose run configuration is invalid (all points are checked up front).
     """
     import tomllib
 
@@ -249,13 +257,33 @@ def load_sweep(path: str | Path, output: str | Path | None = None) -> Sweep:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
         raise SweepError(_one_line_errors(exc, label)) from None
+    if overrides:
+        spec = spec.model_copy(update={"overrides": {**spec.overrides, **overrides}})
     folder = path.resolve().parent
     if output is not None:
         output = Path(output).expanduser().resolve()
     else:
         output = Path(spec.output).expanduser()
         output = output if output.is_absolute() else (folder / output)
-    return Sweep(path, spec, Path(_normalise(output)), tuple(_expand(spec, folder, label)))
+    points = tuple(_expand(spec, folder, label))
+    _check_points(points, label)
+    return Sweep(path, spec, Path(_normalise(output)), points)
+
+
+def _check_points(points: tuple[SweepPoint, ...], label: str) -> None:
+    """Build every point's run configuration now: a bad point fails the sweep before any run."""
+    problems = []
+    for point in points:
+        try:
+            point.config()
+        except EdlcError as exc:
+            problems.append(f"point {point.name}: {exc}")
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise SweepError(
+            f"{label}: {len(problems)} of {len(points)} points are invalid, nothing was run: "
+            f"{problems[0]}{more}"
+        )
 
 
 def _normalise(path: Path) -> str:

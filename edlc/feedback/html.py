@@ -73,7 +73,11 @@ def _section(s: RunSection, anchor: str) -> str:
     parts += [f'<p class="warn">warning: {escape(w)}</p>' for w in m.warnings]
     parts += [_table_html(t) for t in s.tables]
     for title, src in s.images.items():
-        parts.append(f'<h3>{escape(title)}</h3>\n<img src="{escape(src)}" alt="{escape(title)}">')
+        svg = src.rsplit(".", 1)[0] + ".svg"
+        parts.append(
+            f'<h3>{escape(title)}</h3>\n<img src="{escape(src)}" alt="{escape(title)}">\n'
+            f'<p class="meta"><a href="{escape(svg)}">SVG</a></p>'
+        )
     if s.files:
         links = " &middot; ".join(
             f'<a href="{escape(f)}">{escape(f.rsplit("/", 1)[-1])}</a>' for f in s.files
@@ -115,7 +119,11 @@ def render_index(
     if combined is not None and len(combined.frame):
         parts.append(_table_html(combined))
         if combined_image:
-            parts.append(f'<img src="{escape(combined_image)}" alt="reward, all runs">')
+            svg = combined_image.rsplit(".", 1)[0] + ".svg"
+            parts.append(
+                f'<img src="{escape(combined_image)}" alt="reward, all runs">\n'
+                f'<p class="meta"><a href="{escape(svg)}">SVG</a></p>'
+            )
     if combined_files:
         links = " &middot; ".join(f'<a href="{escape(f)}">{escape(f)}</a>' for f in combined_files)
         parts.append(f'<p class="meta">data: {links}</p>')

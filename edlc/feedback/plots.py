@@ -49,14 +49,22 @@ def teacher_color(name: str, index: int) -> str:
 
 def _figure(rows: int = 1, height: float = _SIZE[1]) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(_SIZE[0], height), dpi=_DPI, layout="constrained")
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    for ax in axes:  # episodes are whole numbers: no 1.5, 2.5 ticks
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     return fig, axes
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Write the figure as ``path`` (PNG) and beside it as SVG, both without dates or salt."""
+    import matplotlib
+
     fig.savefig(path, format="png", dpi=_DPI, metadata={"Software": None})
+    with matplotlib.rc_context({"svg.hashsalt": "edlc", "svg.fonttype": "none"}):
+        fig.savefig(path.with_suffix(".svg"), format="svg", metadata={"Date": None})
     return path
 
 

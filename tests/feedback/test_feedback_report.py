@@ -179,3 +179,83 @@ def test_run_metrics_internal_consistency():
     first = int(dp_rec["recovered_episode"])
     threshold = level - 0.1 * abs(level)
     assert dp.loc[first] >= threshold and (dp.loc[6 : first - 1] < threshold).all()
+
+
+def test_every_plot_is_also_an_svg_with_integer_episode_ticks(report):
+    import xml.etree.ElementTree as ET
+
+    out, _ = report
+    for name in PLOT_SIZES:
+        svg = out / "run" / name.replace(".png", ".svg")
+        root = ET.parse(svg).getroot()  # well-formed XML
+        assert root.tag.endswith("svg")
+        # the x tick labels (episodes; text kept as text: svg.fonttype none)
+        labels = [
+            "".join(t.itertext())
+            for g in root.iter("{http://www.w3.org/2000/svg}g")
+            if g.get("id", "").startswith("xtick_")
+            for t in g.iter("{http://www.w3.org/2000/svg}text")
+        ]
+        assert len(labels) >= 2, name
+        assert all(label.strip().lstrip("−-").isdigit() for label in labels), (name, labels)
+    assert (out / "rewards.svg").is_file()
+
+
+def test_damage_is_marked_on_every_episode_plot(tmp_path, monkeypatch):
+    from edlc.feedback import plots
+
+    figures = {}
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figures.setdefault(path.name, fig))
+    m = run_metrics(FIXTURE)
+    assert list(m.damage["after_episode"]) == [5]
+    plots.write_plots(m, tmp_path)
+    plots.combined_reward_plot([m], tmp_path / "rewards.png")
+    assert set(figures) == {"reward.png", "trust.png", "epsilon.png", "rewards.png"}
+    for name, fig in figures.items():
+        for ax in fig.axes:  # every panel: a vertical line between episodes 5 and 6
+            xs = [tuple(line.get_xdata()) for line in ax.get_lines()]
+            assert (5.5, 5.5) in xs, (name, xs)
+
+
+def _browser() -> str | None:
+    import shutil
+
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_browser() is None, reason="no Chromium (apt-get install chromium)")
+def test_the_report_page_works_offline_in_a_headless_browser(report, tmp_path):
+    """Chromium loads index.html from disk, no network: every image decodes, every link exists."""
+    import subprocess
+
+    out, _ = report
+    harness = out / "_check.html"
+    harness.write_text(
+        "<!DOCTYPE html><html><body><iframe id=f src='index.html'></iframe><pre id=r>wait</pre>"
+        "<script>document.getElementById('f').onload = () => {"
+        " const d = document.getElementById('f').contentDocument;"
+        " const imgs = [...d.images];"
+        " const bad = imgs.filter(i => !i.complete || i.naturalWidth === 0).map(i => i.src);"
+        " document.getElementById('r').textContent ="
+        "   JSON.stringify({images: imgs.length, broken: bad, title: d.title}); };"
+        "</script></body></html>"
+    )
+    try:
+        dom = subprocess.run(
+            [_browser(), "--headless", "--no-sandbox", "--disable-gpu",
+             "--allow-file-access-from-files", f"--user-data-dir={tmp_path}",
+             "--virtual-time-budget=10000", "--dump-dom", harness.as_uri()],
+            capture_output=True, text=True, timeout=120, check=True,
+        ).stdout  # fmt: skip
+    finally:
+        harness.unlink()
+    result = json.loads(re.search(r'<pre id="r">(.*?)</pre>', dom, re.S)[1])
+    assert result["title"] == "edlc report"
+    assert result["images"] == 7 and result["broken"] == []
+    html = (out / "index.html").read_text()
+    assert "http://" not in html and "https://" not in html  # nothing to fetch from the network
+    for link in re.findall(r'href="([^"#]+)"', html):
+        assert (out / link).is_file(), link

@@ -47,6 +47,24 @@ def default_out(scenario: str, teachers: list[str], seed: int, mix: bool) -> Pat
     return Path("runs") / f"{scenario}-{label}-s{seed}.mcap"
 
 
+def _live_view(path: Path, spawn: bool, connect: str | None, save: Path | None) -> Any:
+    """The live Rerun stream of ``--rerun``/``--rerun-connect``/``--rerun-save`` (or ``None``)."""
+    if sum((spawn, connect is not None, save is not None)) > 1:
+        raise typer.BadParameter(
+            "give one of --rerun, --rerun-connect, --rerun-save", param_hint="--rerun"
+        )
+    if not (spawn or connect is not None or save is not None):
+        return None
+    from edlc.replay.rerun.live import LiveView
+
+    partial = path.with_name(path.name + ".partial")  # what edlc.experiment.run writes
+    if save is not None:
+        return LiveView(partial, "save", str(save), name=path)
+    if connect is not None:
+        return LiveView(partial, "connect", connect, name=path)
+    return LiveView(partial, "spawn", name=path)
+
+
 def _summary_table(result: Any) -> Any:
     from rich.table import Table
 
@@ -145,6 +163,31 @@ def simulate(
     trace_xbt: Annotated[
         bool, typer.Option(help="Record every XBT node visit.", rich_help_panel=OUTPUT)
     ] = False,
+    rerun: Annotated[
+        bool,
+        typer.Option(
+            "--rerun",
+            help="Watch the run live: stream each episode to a Rerun viewer (spawned).",
+            rich_help_panel=OUTPUT,
+        ),
+    ] = False,
+    rerun_connect: Annotated[
+        str | None,
+        typer.Option(
+            metavar="URL",
+            help="Stream live to a running Rerun viewer or server (e.g. "
+            "rerun+http://127.0.0.1:9876/proxy) instead of spawning one.",
+            rich_help_panel=OUTPUT,
+        ),
+    ] = None,
+    rerun_save: Annotated[
+        Path | None,
+        typer.Option(
+            metavar="OUT.rrd",
+            help="Stream live into an .rrd file (what --rerun shows; for headless machines).",
+            rich_help_panel=OUTPUT,
+        ),
+    ] = None,
     quiet: QUIET = False,
     json_out: Annotated[
         bool, typer.Option("--json", help="Print the summary as JSON.", rich_help_panel=OUTPUT)
@@ -206,6 +249,7 @@ def simulate(
     source = open_registry(registry)  # opened here, read only for NAME@VERSION teachers
     name = Path(scenario).stem if scenario.endswith(".toml") else scenario
     path = out or default_out(name, teachers, sc.seed, mix)
+    live = _live_view(Path(path), rerun, rerun_connect, rerun_save)
     progress_cb = None
     show = not quiet and not json_out
     if not quiet:
@@ -230,11 +274,20 @@ def simulate(
         def progress_cb(ep: Any) -> None:
             text = "  ".join(f"{k} {v:,.0f}" for k, v in ep.reward.items())
             bar.update(task, advance=1, description=f"episode {ep.episode}: {text}")
+            if live is not None:
+                live.episode_done(ep)
 
-        with bar:
+    elif live is not None:
+        progress_cb = live.episode_done
+    try:
+        if show:
+            with bar:
+                result = run(config, path, progress=progress_cb, registry=source)
+        else:
             result = run(config, path, progress=progress_cb, registry=source)
-    else:
-        result = run(config, path, registry=source)
+    finally:
+        if live is not None:
+            live.close()
     if json_out:
         typer.echo(
             json_text(

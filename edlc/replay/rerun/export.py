@@ -95,10 +95,11 @@ def _blueprint(*, screenshot_layout: bool = False) -> Any:
     )
 
 
-def _stream(run: Run, application_id: str, recording_id: str | None) -> Any:
+def _stream(path: str | os.PathLike[str], application_id: str, recording_id: str | None) -> Any:
+    """The recording stream of a run file (recording id ``edlc-<stem>`` unless given)."""
     import rerun as rr
 
-    rid = recording_id or f"edlc-{Path(run.path).stem}"
+    rid = recording_id or f"edlc-{Path(path).stem}"
     # No automatic properties: they carry the wall-clock start time; the name is sent below.
     # No time-based flushes: the SDK's batcher would otherwise cut chunks by wall-clock ticks
     # (200 ms), so the same run gave differently chunked .rrd files under load; the size limits
@@ -144,7 +145,7 @@ def export_rrd(
         raise RerunError(f"{out} is a directory, not an .rrd file")
     if not out.parent.exists():
         raise RerunError(f"cannot write {out}: directory {out.parent} does not exist")
-    rec = _stream(run, application_id, recording_id)
+    rec = _stream(run.path, application_id, recording_id)
     try:
         default = _blueprint(screenshot_layout=screenshot_layout) if blueprint else None
         try:
@@ -188,7 +189,7 @@ def spawn_viewer(
     viewer_dir = str(_viewer_binary().parent)
     if viewer_dir not in os.environ.get("PATH", "").split(os.pathsep):
         os.environ["PATH"] = viewer_dir + os.pathsep + os.environ.get("PATH", "")
-    rec = _stream(run, application_id, None)
+    rec = _stream(run.path, application_id, None)
     try:
         rec.spawn(default_blueprint=_blueprint())
         rec.send_recording_name(Path(run.path).name)

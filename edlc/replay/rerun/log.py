@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -79,6 +80,8 @@ class _Logger:
 
         self.rr, self.rec, self.dt_ns = rr, rec, dt_ns
         self.rows: dict[str, int] = {}
+        self.styled: set[str] = set()
+        self.totals: dict[int, float] = {}  # running reward total per swarm
 
     def times(self, ticks: Any) -> list[Any]:
         ticks = np.asarray(ticks, dtype=np.int64)
@@ -99,7 +102,10 @@ class _Logger:
         self.send(entity, ticks, self.rr.Scalars.columns(scalars=values))
 
     def style(self, entity: str, color: tuple[int, int, int], name: str) -> None:
-        """Static line colour and legend name of a Scalars entity."""
+        """Static line colour and legend name of a Scalars entity (once per entity)."""
+        if entity in self.styled:
+            return
+        self.styled.add(entity)
         self.rec.log(entity, self.rr.SeriesLines(colors=[color], names=[name]), static=True)
 
     def text(self, entity: str, ticks: Any, texts: list[str], levels: list[str]) -> None:
@@ -137,21 +143,59 @@ def _graph_in_force(run: Run) -> tuple[list[pd.DataFrame], list[pd.DataFrame]]:
     )
 
 
-def _graph(log: _Logger, run: Run, carry: bool) -> tuple[pd.DataFrame | None, float]:
+@dataclass
+class LiveState:
+    """What logging a run piece by piece (:class:`~edlc.replay.rerun.live.LiveView`) carries over.
+
+    Attributes:
+        log: The one logger of the stream (row counts, styles sent).
+        nodes: Every graph snapshot's nodes seen so far (robot positions of later pieces).
+        radius: The robots' radius (from the first snapshot's extent, as the export's).
+        started: The static annotation context has been sent.
+    """
+
+    log: _Logger
+    nodes: pd.DataFrame | None = None
+    radius: float = 1.0
+    started: bool = False
+
+
+def _graph(
+    log: _Logger, run: Run, carry: bool, live: LiveState | None = None
+) -> tuple[pd.DataFrame | None, float]:
     """Log every graph snapshot; return the nodes table and a robot radius for the scale."""
-    rr = log.rr
     old_nodes, old_edges = _graph_in_force(run) if carry else ([], [])
     all_nodes = old_nodes + [df for _, df in _frames(run, "edlc.GraphSnapshot", "nodes")]
+    if live is not None:  # a piece of a live run: the snapshots in force came with earlier pieces
+        if all_nodes:
+            new = pd.concat(all_nodes, ignore_index=True)
+            if live.nodes is None:
+                live.radius = float(max(np.ptp(new["x"]), np.ptp(new["y"]), 1.0)) / 120
+            live.nodes = new if live.nodes is None else pd.concat([live.nodes, new])
+            _log_graph(log, run, all_nodes, old_edges, live.radius)
+        return live.nodes, live.radius
     if not all_nodes:
         return None, 1.0
+    joined = pd.concat(all_nodes)
+    extent = float(max(np.ptp(joined["x"]), np.ptp(joined["y"]), 1.0))
+    return _log_graph(log, run, all_nodes, old_edges, extent / 120)
+
+
+def _log_graph(
+    log: _Logger,
+    run: Run,
+    all_nodes: list[pd.DataFrame],
+    old_edges: list[pd.DataFrame],
+    radius: float,
+) -> tuple[pd.DataFrame, float]:
+    """Log the graph snapshots ``all_nodes`` (with their edges); return the nodes and radius."""
+    rr = log.rr
     nodes = pd.concat(all_nodes, ignore_index=True)
     edges = pd.concat(
         old_edges + [df for _, df in _frames(run, "edlc.GraphSnapshot", "edges")]
         or [pd.DataFrame(columns=["tick", "edge_src", "edge_dst"])],
         ignore_index=True,
     )
-    extent = float(max(np.ptp(nodes["x"]), np.ptp(nodes["y"]), 1.0))
-    radius = extent / 120
     ticks = np.unique(nodes["tick"].to_numpy())
     strips, lengths = [], []
     counts: dict[str, list[int]] = {"nodes": [], "home": [], "victims": []}
@@ -297,7 +341,11 @@ def _robots(log: _Logger, run: Run, nodes: pd.DataFrame | None, radius: float) -
         log.scalars(f"swarm{swarm}/carrying", ticks, g["carrying"].sum().to_numpy())
         reward = g["reward"].sum().to_numpy()
         log.scalars(f"swarm{swarm}/reward/tick", ticks, reward)
-        log.scalars(f"swarm{swarm}/reward/cumulative", ticks, np.cumsum(reward))
+        # the running total goes on from the last piece of a live run (summed in the same order)
+        total = np.cumsum(np.concatenate([[log.totals.get(swarm, 0.0)], reward]))[1:]
+        if len(total):
+            log.totals[swarm] = float(total[-1])
+        log.scalars(f"swarm{swarm}/reward/cumulative", ticks, total)
 
 
 def _episodes(log: _Logger, run: Run, names: list[str]) -> None:
@@ -369,7 +417,9 @@ def _trace(log: _Logger, run: Run) -> None:
                 log.scalars(f"xbt/{key}/{path}", counts.index.to_numpy(), counts[name].to_numpy())
 
 
-def log_run(run: Run, rec: Any, *, carry_graph: bool = True) -> dict[str, int]:
+def log_run(
+    run: Run, rec: Any, *, carry_graph: bool = True, live: LiveState | None = None
+) -> dict[str, int]:
     """Log a run (or a selection of it) to a Rerun recording stream, column-wise.
 
     Args:
@@ -378,13 +428,15 @@ def log_run(run: Run, rec: Any, *, carry_graph: bool = True) -> dict[str, int]:
         carry_graph: For a selection that starts after the last graph snapshot before it, also
             log that snapshot (read from the file) at the selection's first tick, so the world
             is drawn from the start.
+        live: For a run logged piece by piece while it runs: the state carried between pieces
+            (the pieces together log what one call on the whole run logs).
 
     Returns:
-        Entity path -> rows logged.
+        Entity path -> rows logged (so far, for a live run).
     """
     import rerun as rr
 
-    log = _Logger(rec, run.dt_ns)
+    log = live.log if live is not None else _Logger(rec, run.dt_ns)
     names = teacher_names(run)
     n = max(
         len(names),
@@ -399,8 +451,11 @@ def log_run(run: Run, rec: Any, *, carry_graph: bool = True) -> dict[str, int]:
         )
         for i in range(n)
     ]
-    rec.log("world", rr.AnnotationContext(infos), static=True)
-    nodes, radius = _graph(log, run, carry_graph)
+    if live is None or not live.started:
+        rec.log("world", rr.AnnotationContext(infos), static=True)
+        if live is not None:
+            live.started = True
+    nodes, radius = _graph(log, run, carry_graph and live is None, live)
     _robots(log, run, nodes, radius)
     _episodes(log, run, names)
     _messages(log, run)

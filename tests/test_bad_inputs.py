@@ -201,3 +201,19 @@ def test_a_base_chain_is_bounded(here: Path) -> None:
         app, ["simulate", "-s", "c0.toml", "--episodes", "1", "-q", "-o", "x.mcap"]
     )
     assert result.exit_code == 0, result.output
+
+
+@pytest.mark.parametrize(
+    ("table", "words"),
+    [
+        ("robots = 3", ["unknown key 'robots'"]),
+        ('teachers = ["dp"]', ["scenario is required"]),
+        ('scenario = "small"\nteachers = "dp"', ["teachers must be a non-empty array"]),
+        ('scenario = "small"\nteachers = ["dp"]\nmix = "yes"', ["mix must be true or false"]),
+    ],
+)
+def test_a_malformed_fixtures_file_is_one_line(here: Path, table: str, words: list[str]) -> None:
+    (here / "fx").mkdir()
+    (here / "fx" / "fixtures.toml").write_text(f"[static]\n{table}\n")
+    for command in ("check", "update"):
+        one_line_error(["fixtures", command, "--folder", "fx"], "fixtures.toml", "[static]", *words)

@@ -66,17 +66,42 @@ def load_specs(folder: Path) -> list[FixtureSpec]:
         raise EdlcError(f"{path}: {exc}") from None
     except RecursionError:
         raise EdlcError(f"{path}: invalid TOML: nested too deeply") from None
-    return [
-        FixtureSpec(
-            name=name,
-            scenario=d["scenario"],
-            teachers=tuple(d["teachers"]),
-            overrides=dict(d.get("overrides", {})),
-            mix=bool(d.get("mix", False)),
-            trace_xbt=bool(d.get("trace_xbt", False)),
-        )
-        for name, d in data.items()
-    ]
+    return [_spec(path, name, d) for name, d in data.items()]
+
+
+def _spec(path: Path, name: str, d: Any) -> FixtureSpec:
+    """One ``[name]`` table of ``fixtures.toml``, checked field by field."""
+    where = f"{path}: [{name}]"
+    if not isinstance(d, dict):
+        raise EdlcError(f"{where}: must be a table")
+    unknown = sorted(set(d) - {"scenario", "teachers", "overrides", "mix", "trace_xbt"})
+    if unknown:
+        raise EdlcError(f"{where}: unknown key {unknown[0]!r}")
+    for key in ("scenario", "teachers"):
+        if key not in d:
+            raise EdlcError(f"{where}: {key} is required")
+    teachers = d["teachers"]
+    if not isinstance(d["scenario"], str):
+        raise EdlcError(f"{where}: scenario must be a preset name or a file")
+    if (
+        not isinstance(teachers, list)
+        or not teachers
+        or not all(isinstance(t, str) for t in teachers)
+    ):
+        raise EdlcError(f"{where}: teachers must be a non-empty array of names")
+    if not isinstance(d.get("overrides", {}), dict):
+        raise EdlcError(f"{where}: overrides must be a table")
+    for key in ("mix", "trace_xbt"):
+        if not isinstance(d.get(key, False), bool):
+            raise EdlcError(f"{where}: {key} must be true or false")
+    return FixtureSpec(
+        name=name,
+        scenario=d["scenario"],
+        teachers=tuple(teachers),
+        overrides=dict(d.get("overrides", {})),
+        mix=d.get("mix", False),
+        trace_xbt=d.get("trace_xbt", False),
+    )
 
 
 def record_fixture(spec: FixtureSpec) -> bytes:

@@ -237,6 +237,55 @@ def replay(
             "check that it reproduces the file.",
         ),
     ] = False,
+    fork_at: Annotated[
+        int | None,
+        typer.Option(
+            "--fork-at",
+            metavar="TICK",
+            help="Fork the run: re-create it to TICK, then continue with the changes below "
+            "(--teacher, --design, --set, --more-episodes) into -o FORK.mcap.",
+            rich_help_panel="Fork",
+        ),
+    ] = None,
+    fork_out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="The fork's MCAP file.", rich_help_panel="Fork"),
+    ] = None,
+    fork_teacher: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--teacher",
+            "-t",
+            help="The fork's teachers: one per teacher of the run ('=' keeps one), e.g. oracle "
+            "or dp@3; a comma list or repeated.",
+            rich_help_panel="Fork",
+        ),
+    ] = None,
+    fork_design: Annotated[
+        Path | None,
+        typer.Option("--design", help="The fork's XBT design file.", rich_help_panel="Fork"),
+    ] = None,
+    fork_sets: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY=VALUE",
+            help="Change a scenario key from the fork tick on (rewards, damage, students...).",
+            rich_help_panel="Fork",
+        ),
+    ] = None,
+    more_episodes: Annotated[
+        int,
+        typer.Option(min=0, help="Episodes to add after the run's last.", rich_help_panel="Fork"),
+    ] = 0,
+    registry: Annotated[
+        Path | None,
+        typer.Option(
+            help="Registry for NAME@VERSION teachers of a fork (default ./.edlc/registry).",
+            envvar="EDLC_REGISTRY",
+            rich_help_panel="Fork",
+        ),
+    ] = None,
 ) -> None:
     """Play a recorded run back: live terminal view, JSON stream, or Rerun.
 
@@ -251,10 +300,20 @@ def replay(
         edlc replay runs/small.mcap --episodes 2:3 --topics rewards --json
         edlc replay runs/small.mcap --rrd small.rrd && rerun small.rrd
         edlc replay runs/small.mcap --screenshot view.png
+        edlc replay runs/cat.mcap --fork-at 6250 -t oracle -o runs/cat-oracle.mcap
     """
     from edlc.replay.playback import Selection, open_playback, parse_episodes
 
     check_run_file(run)
+    fork_given = bool(fork_teacher or fork_design or fork_sets or more_episodes or fork_out)
+    if fork_at is None and fork_given:
+        raise typer.BadParameter(
+            "--out, --teacher, --design, --set and --more-episodes are for a fork",
+            param_hint="--fork-at",
+        )
+    if fork_at is not None:
+        _fork(run, fork_at, fork_out, fork_teacher, fork_design, fork_sets, more_episodes, registry)
+        return
     if verify:
         if as_json or rrd or rerun or screenshot:
             raise typer.BadParameter(
@@ -293,6 +352,36 @@ def replay(
         _json_stream(playback)
         return
     _play(playback, rate)
+
+
+def _fork(
+    run: Path,
+    tick: int,
+    out: Path | None,
+    teachers: list[str] | None,
+    design: Path | None,
+    sets: list[str] | None,
+    more_episodes: int,
+    registry: Path | None,
+) -> None:
+    from edlc.cli.options import parse_sets
+    from edlc.experiment.fork import ForkChanges, fork
+    from edlc.lifecycle.registry import open_registry
+    from edlc.teachers.factory import parse_teacher_list
+    from edlc.xbt.io import dump, load
+
+    if out is None:
+        raise typer.BadParameter("a fork needs -o FORK.mcap", param_hint="--out")
+    specs = tuple(parse_teacher_list(teachers)) if teachers else ()
+    changes = ForkChanges(
+        teachers=specs,
+        design=None if design is None else dump(load(design), "json"),
+        overrides=parse_sets(sets)[0],
+        more_episodes=more_episodes,
+    )
+    source = open_registry(registry) if any("@" in s for s in specs) else None
+    result = fork(run, tick, out, changes, registry=source, progress=print_err)
+    typer.echo(result.describe())
 
 
 def register(app: typer.Typer) -> None:

@@ -104,6 +104,7 @@ class Simulation:
         self,
         rec: RunRecorder | Recorder | None,
         progress: Callable[[EpisodeResult], None] | None,
+        at_tick: Callable[[int], None] | None = None,
     ) -> None:
         """Play every episode.
 
@@ -111,11 +112,17 @@ class Simulation:
             rec: Where to record: a :class:`RunRecorder` (from :meth:`attach`), an open
                 ``Recorder``, or ``None`` to run without recording.
             progress: Called after every episode.
+            at_tick: Called with each tick number before the tick runs (at an episode's first
+                tick: after the damage due then, before the teachers start the episode). It may
+                change the simulation (a fork: :mod:`edlc.experiment.fork`), ``config``
+                included: the episode count and the damage schedule are read again after it.
         """
         if rec is not None and not isinstance(rec, RunRecorder):
             rec = self.recorder(rec)
-        sc = self.config.scenario
-        for episode in range(1, sc.episodes + 1):
+        episode = 0
+        while episode < self.config.scenario.episodes:
+            episode += 1
+            sc = self.config.scenario
             first = (episode - 1) * sc.ticks
             for event in sc.damage_after(episode - 1):
                 kind = "periodic" if event.every is not None else "catastrophic"
@@ -126,6 +133,9 @@ class Simulation:
                     world.graph_changed()
                 if rec is not None:
                     rec.damage(first, episode, kind, report)
+            if at_tick is not None:  # after the damage, before the teachers start the episode
+                at_tick(first)
+                sc = self.config.scenario
             for swarm in self.swarms:
                 swarm.school.begin_episode(episode, swarm.robots)
                 swarm.reset_episode()
@@ -133,10 +143,12 @@ class Simulation:
                 rec.teacher_models(first, episode)
             for tick in range(first, first + sc.ticks):
                 self.tick = tick
+                if at_tick is not None and tick != first:
+                    at_tick(tick)
                 for swarm in self.swarms:
                     self._tick(swarm, tick, episode, rec)
             self._end_episode(episode, first + sc.ticks - 1, rec, progress)
-        self.tick = sc.total_ticks
+        self.tick = self.config.scenario.total_ticks
 
     def _tick(self, swarm: Swarm, tick: int, episode: int, rec: RunRecorder | None) -> None:
         step = _step(swarm, tick)

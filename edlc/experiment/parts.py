@@ -15,6 +15,7 @@ import numpy as np
 
 from edlc.experiment.config import RunConfig, decision_node_ids, teacher_labels
 from edlc.experiment.seeds import RunSeeds
+from edlc.sim.graph import NavGraph
 from edlc.sim.rescue import RescueSwarm, leaf_registry
 from edlc.sim.rescue.compiled import rescue_engine
 from edlc.sim.worlds.base import Terrain, World
@@ -151,6 +152,8 @@ class RunParts:
         teacher_names: Their unique display names.
         node_ids: The design's node ids (``/xbt/trace``).
         swarms: One :class:`Swarm` per swarm.
+        teacher_map: The map learning teachers start from (a fork builds new teachers on it).
+        seeds: The run's seed tree.
     """
 
     world: GraphWorld
@@ -159,6 +162,8 @@ class RunParts:
     teacher_names: list[str]
     node_ids: list[str]
     swarms: list[Swarm]
+    teacher_map: NavGraph | None = None
+    seeds: RunSeeds | None = None
 
 
 def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunParts:
@@ -246,6 +251,8 @@ def build_parts(config: RunConfig, source: TeacherSource | None = None) -> RunPa
         teacher_names=teacher_labels(tuple(t.name for t in teachers)),
         node_ids=ids,
         swarms=swarms,
+        teacher_map=teacher_map,
+        seeds=seeds,
     )
 
 

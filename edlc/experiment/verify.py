@@ -170,7 +170,19 @@ def verify_run(path: str | Path) -> VerifyResult:
         raise EdlcError(f"{path}: the recorded configuration cannot be rebuilt: {exc}") from None
     registry = _artifact_registry(recorded)
     buffer = io.BytesIO()
-    run(config, buffer, registry=registry)
+    lineage = recorded.info.extra.get("fork")
+    if isinstance(lineage, dict):  # a fork: re-create it from the parent's config and its changes
+        from edlc.experiment.fork import ForkChanges, replay_forks
+
+        try:
+            chain = [
+                (int(f["tick"]), ForkChanges.from_dict(f["changes"])) for f in lineage["chain"]
+            ]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise EdlcError(f"{path}: the recorded fork lineage is damaged: {exc}") from None
+        replay_forks(config, chain, buffer, registry=registry)
+    else:
+        run(config, buffer, registry=registry)
     difference, messages, ticks = first_difference(path, buffer.getvalue(), recorded.info.dt_ns)
     return VerifyResult(ticks=ticks, messages=messages, difference=difference)
 

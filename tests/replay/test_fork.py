@@ -1,0 +1,134 @@
+"""Forking a recorded run (issue 19): re-created to the fork tick, then continued with changes.
+
+A fork with no change is the parent message for message; a changed fork equals the parent before
+its tick and differs from it on; ``replay --verify`` re-creates a fork from its own file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from edlc.cli.app import app
+from edlc.experiment import RunConfig, run
+from edlc.experiment.fork import ForkChanges, ForkError, fork
+from edlc.experiment.verify import first_difference, iter_messages, verify_run
+from edlc.record import read_run
+from edlc.sim.scenario import load_scenario
+
+runner = CliRunner()
+
+
+def _messages(path: Path) -> list[tuple[str, int, bytes]]:
+    return [(topic, t, data) for topic, _, t, data in iter_messages(path)]
+
+
+def _parent(tmp: Path, world: str, teachers: tuple[str, ...], mix: bool, q: bool) -> Path:
+    overrides = {"episodes": 3, "robots": 4, "nodes": 25, "ticks": 20, "world": world}
+    if world == "physics":
+        overrides |= {"physics.substeps": 4}
+    if q:
+        overrides["students.controller"] = "q"
+    sc = load_scenario("paper-catastrophic", {**overrides, "damage.0.after_episode": 1})
+    path = tmp / "parent.mcap"
+    run(RunConfig(scenario=sc, teachers=teachers, mix=mix), path)
+    return path
+
+
+SLOW_OK = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=SLOW_OK)
+@given(
+    world=st.sampled_from(["graph", "physics"]),
+    teachers=st.sampled_from([("dp",), ("oracle", "dp-red"), ("dp-black", "oracle")]),
+    mix=st.booleans(),
+    q=st.booleans(),
+    tick=st.integers(0, 59),
+)
+def test_a_fork_without_change_is_the_parent(tmp_path_factory, world, teachers, mix, q, tick):
+    tmp = tmp_path_factory.mktemp("fork")
+    parent = _parent(tmp, world, teachers, mix and len(teachers) > 1, q)
+    result = fork(parent, tick, tmp / "fork.mcap")
+    assert _messages(tmp / "fork.mcap") == _messages(parent)  # every message, from 0 on
+    assert result.prefix_messages == sum(1 for _, t, _ in _messages(parent) if t < tick * 10**9)
+    info = read_run(tmp / "fork.mcap").info.extra["fork"]
+    assert info["chain"] == [{"tick": tick, "changes": ForkChanges().to_dict()}]
+    assert len(info["parent_sha256"]) == 64
+
+
+def test_an_oracle_fork_after_the_damage_diverges_there_and_not_before(tmp_path: Path) -> None:
+    parent = _parent(tmp_path, "graph", ("dp",), False, False)
+    at = 20  # episode 2 starts right after the damage
+    out = tmp_path / "oracle.mcap"
+    result = fork(parent, at, out, ForkChanges(teachers=("oracle",)))
+    difference, compared, _ = first_difference(parent, out, 10**9)
+    assert difference is not None and difference.tick >= at
+    assert compared >= result.prefix_messages > 0
+    before = [m for m in _messages(parent) if m[1] < at * 10**9]
+    assert [m for m in _messages(out) if m[1] < at * 10**9] == before
+    episodes = read_run(out).frame("/episodes")
+    assert set(episodes[episodes["episode"] >= 2]["teacher"]) == {"oracle"}
+    assert set(episodes[episodes["episode"] == 1]["teacher"]) == {"dp"}
+    assert verify_run(out).ok  # re-created from the fork's own file
+    r = runner.invoke(app, ["report", str(parent), str(out), "--out", str(tmp_path / "rep")])
+    assert (
+        r.exit_code == 0
+        and "oracle" in r.output
+        and "oracle" in (tmp_path / "rep" / "index.html").read_text()
+    )
+
+
+def test_a_fork_can_change_the_scenario_and_add_episodes(tmp_path: Path) -> None:
+    parent = _parent(tmp_path, "graph", ("dp",), False, False)
+    out = tmp_path / "more.mcap"
+    fork(parent, 45, out, ForkChanges(overrides={"victims.dropoff_reward": 5.0}, more_episodes=2))
+    run_ = read_run(out)
+    assert run_.last_tick == 5 * 20 - 1
+    drops = run_.frame("/rewards")
+    drops = drops[drops["kind"] == "dropoff"]
+    assert set(drops[drops["tick"] >= 45]["value"]) <= {5.0}
+    assert set(drops[drops["tick"] < 45]["value"]) <= {10000.0}
+    assert verify_run(out).ok
+    again = fork(out, 70, tmp_path / "again.mcap")  # a fork of a fork
+    assert _messages(again.path) == _messages(out)
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--fork-at", "999"], ["fork tick 999", "ticks 0..59"]),
+        (["--fork-at", "5", "-t", "oracle,dp"], ["one teacher per teacher"]),
+        (["--fork-at", "5", "--set", "robots=2"], ["cannot change robots"]),
+        (["--fork-at", "5", "--set", "victims.locate_p=3"], ["victims.locate_p", "<= 1"]),
+        (["--fork-at", "5"], ["needs -o"]),
+        (["--fork-at", "5", "-t", "nosuch"], ["nosuch"]),
+    ],
+)
+def test_bad_forks_are_one_line(tmp_path: Path, args: list[str], words: list[str]) -> None:
+    parent = _parent(tmp_path, "graph", ("dp",), False, False)
+    out = [] if "needs -o" in words else ["-o", str(tmp_path / "f.mcap")]
+    r = runner.invoke(app, ["replay", str(parent), *args, *out])
+    assert r.exit_code in (1, 2), r.output
+    text = r.output
+    for word in words:
+        assert word in text, (word, text)
+    assert not (tmp_path / "f.mcap").exists()
+
+
+def test_the_cli_forks_and_verifies(tmp_path: Path) -> None:
+    parent = _parent(tmp_path, "graph", ("dp",), False, False)
+    out = tmp_path / "cli.mcap"
+    r = runner.invoke(
+        app, ["replay", str(parent), "--fork-at", "20", "-t", "oracle", "-o", str(out)]
+    )
+    assert r.exit_code == 0, r.output
+    assert "forked parent.mcap at tick 20 (teachers oracle)" in r.stdout
+    r = runner.invoke(app, ["replay", str(out), "--verify"])
+    assert r.exit_code == 0 and "verified" in r.output
+    with pytest.raises(ForkError, match="is the parent"):
+        fork(parent, 3, parent)

@@ -114,9 +114,12 @@ def test_a_changed_spec_reruns_its_points(tmp_path):
     assert int(result.table["episodes"].iloc[0]) == 3
 
 
-def test_an_invalid_point_fails_alone(tmp_path):
+def test_a_point_that_fails_while_running_fails_alone(tmp_path):
+    # a registry teacher that no registry has: the point's config is valid, its run fails
     sweep = spec(
-        tmp_path, 'scenario = ["small"]\nseed = [0]\nrobots = [3, 0]', "episodes = 2\nticks = 20\n"
+        tmp_path,
+        'scenario = ["small"]\nseed = [0]\nteacher = ["dp", "ghost@1"]',
+        "episodes = 2\nticks = 20\n",
     )
     good, bad = sweep.points
     stale = error_path(sweep.path(good))
@@ -127,13 +130,13 @@ def test_an_invalid_point_fails_alone(tmp_path):
     assert result.outcomes[bad.name].status == "failed"
     assert not stale.exists()  # the point succeeded: its old error file is gone
     text = error_path(sweep.path(bad)).read_text().splitlines()
-    assert text[0] == "override: robots: must be > 0"
+    assert "ghost" in text[0]
     assert any("Traceback" in line for line in text[1:])
     assert not sweep.path(bad).exists()
     table = pd.read_parquet(sweep.output / "results.parquet")
     rows = table.set_index("name")
     assert rows.loc[bad.name, "status"] == "failed"
-    assert "robots: must be > 0" in rows.loc[bad.name, "error"]
+    assert "ghost" in rows.loc[bad.name, "error"]
     assert rows.loc[good.name, "status"] == "ok"
     assert math.isnan(rows.loc[bad.name, "reward_mean"])
     assert pd.read_csv(sweep.output / "results.csv").shape[0] == 2

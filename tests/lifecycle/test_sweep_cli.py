@@ -113,9 +113,9 @@ def test_run_prints_json_and_resumes(tmp_path):
 
 def test_failed_point_exits_1_after_the_others_ran(tmp_path):
     path = tmp_path / "spec.toml"
-    path.write_text(
-        'output = "out"\n[grid]\nscenario = ["small"]\nrobots = [3, 0]\n'
-        "[overrides]\nepisodes = 1\nticks = 10\n"
+    path.write_text(  # ghost@1 is in no registry: that point fails while running
+        'output = "out"\n[grid]\nscenario = ["small"]\nteacher = ["dp", "ghost@1"]\n'
+        "[overrides]\nepisodes = 1\nticks = 10\nrobots = 3\n"
     )
     result = edlc(str(path), "--workers", "0", "--json")
     assert result.exit_code == 1
@@ -124,4 +124,5 @@ def test_failed_point_exits_1_after_the_others_ran(tmp_path):
     )
     data = json.loads(result.stdout)
     assert data["points"] == {"ok": 1, "failed": 1}
-    assert data["failed"] == {"small__teacher-dp__robots-0": "override: robots: must be > 0"}
+    assert list(data["failed"]) == ["small__teacher-ghost=1"]
+    assert "ghost" in data["failed"]["small__teacher-ghost=1"]

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from edlc.experiment import RunConfig
 from edlc.lifecycle.sweep import SweepError, load_sweep
 from edlc.lifecycle.sweep.spec import point_name
-from edlc.sim.scenario import ScenarioError, load_scenario
+from edlc.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "datasets" / "sweeps" / "tiny.toml"
@@ -122,12 +122,11 @@ def test_scenario_file_relative_to_the_spec(tmp_path):
     assert point.config().scenario.robots == 4
 
 
-def test_invalid_values_fail_in_the_point_not_the_spec(tmp_path):
+def test_an_invalid_point_fails_the_spec_before_anything_runs(tmp_path):
     spec = write(tmp_path, 'output = "o"\n[grid]\nscenario = ["small"]\nrobots = [3, 0]\n')
-    good, bad = load_sweep(spec).points
-    assert good.config().scenario.robots == 3
-    with pytest.raises(ScenarioError, match="robots"):
-        bad.config()
+    with pytest.raises(SweepError, match=r"1 of 2 points are invalid, nothing was run: point "
+                       r"small__teacher-dp__robots-0: override: robots: must be > 0"):  # fmt: skip
+        load_sweep(spec)
 
 
 @pytest.mark.parametrize(

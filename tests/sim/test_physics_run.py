@@ -163,7 +163,7 @@ def test_cli_physics_options_reach_the_recorded_scenario(tmp_path: Path):
 @pytest.mark.parametrize(
     ("args", "code", "text"),
     [
-        (["--world", "moon"], 2, "is not one of graph, physics"),
+        (["--world", "moon"], 2, "'moon' is not one of"),
         (["--world", "physics", "--speed", "-1"], 1, "physics.speed: must be > 0"),
     ],
 )

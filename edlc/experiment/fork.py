@@ -13,8 +13,11 @@ teacher of the parent, ``=`` keeps one), a design (XBT JSON), scenario overrides
 what can change mid-run: rewards, damage, students, channel, ...) and more episodes. A fork with no
 change is the parent, message for message.
 
-Restoring the state at a tick is done by re-simulating from tick 0 (the prefix); snapshots that
-would skip most of it are not implemented yet.
+Restoring the state at a tick: the parent's latest snapshot at or before it
+(:mod:`edlc.experiment.snapshot`; a run records about 20) is restored, the messages before the
+snapshot are copied from the parent, and the ticks from the snapshot to the fork tick are
+re-simulated and checked. Without a usable snapshot (physics world, other designs, a damaged
+one) the whole prefix is re-simulated from tick 0.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from edlc.errors import EdlcError
 from edlc.experiment.config import RunConfig, decision_node_ids, teacher_labels
 from edlc.experiment.loop import Simulation
 from edlc.experiment.run import _output_paths
+from edlc.experiment.snapshot import SnapshotError
 from edlc.teachers.base import TeacherSource
 
 __all__ = ["FIXED_KEYS", "ForkChanges", "ForkError", "ForkResult", "fork", "replay_forks"]
@@ -301,6 +305,85 @@ def replay_forks(
     return sim
 
 
+def _nearest_snapshot(recorded: Any, at_tick: int, ticks: int) -> tuple[int, bytes] | None:
+    """The parent's latest snapshot at or before ``at_tick``: ``(episode, bytes)``."""
+    from edlc.experiment.snapshot import SNAPSHOT_PREFIX
+
+    best = None
+    for name, attachment in recorded.attachments.items():
+        if not name.startswith(SNAPSHOT_PREFIX):
+            continue
+        try:
+            episode = int(name[len(SNAPSHOT_PREFIX) :].split(".")[0])
+        except ValueError:
+            continue
+        # (episode 1's snapshot is the start of the run: nothing to skip)
+        late_enough = episode > 1 and (episode - 1) * ticks <= at_tick
+        if late_enough and (best is None or episode > best[0]):
+            best = (episode, attachment.data)
+    return best
+
+
+def _replay_from_snapshot(
+    parent: Path,
+    recorded: Any,
+    config: RunConfig,
+    snapshot: tuple[int, bytes],
+    forks: list[tuple[int, ForkChanges]],
+    out: BinaryIO,
+    *,
+    registry: TeacherSource | None,
+    extra: Mapping[str, Any],
+) -> None:
+    """Like :func:`replay_forks`, from a snapshot: the parent's messages before it are copied."""
+    from mcap.reader import make_reader
+
+    from edlc.experiment.snapshot import restore
+    from edlc.record import Recorder
+    from edlc.record import schemas as S
+    from edlc.xbt.io import digest
+
+    episode, data = snapshot
+    sim = Simulation(config, registry=registry)
+    first_ns = (episode - 1) * config.scenario.ticks * sim.dt_ns
+    classes = {**S.OWN_SCHEMAS, "foxglove.PointCloud": S.PointCloud, "foxglove.Log": S.Log}
+    pending = sorted(forks, key=lambda f: f[0])
+    with Recorder(
+        out,
+        dt_ns=sim.dt_ns,
+        config=config.to_dict(),
+        seed=config.scenario.seed,
+        teacher_versions=sim.teacher_versions(),
+        design_digest=digest(config.tree),
+        extra=dict(extra),
+    ) as rec:
+        with open(parent, "rb") as f:
+            reader = make_reader(f)
+            for a in reader.iter_attachments():
+                if a.log_time < first_ns:
+                    rec.add_attachment(a.name, a.data, a.media_type, tick=a.log_time // sim.dt_ns)
+            for schema, channel, message in reader.iter_messages(
+                ending_before=first_ns, log_time_order=False
+            ):
+                if message.log_time >= first_ns:
+                    continue
+                cls = classes.get(schema.name if schema else "")
+                if cls is None:
+                    raise ForkError(f"{parent}: topic {channel.topic} has no edlc schema")
+                rec._emit(channel.topic, cls, message.log_time // sim.dt_ns, message.data)
+        rec.flush()
+        recorder = sim.recorder(rec)
+        start, models = restore(sim, data)
+        recorder.recorded_models(models)
+
+        def at_tick(tick: int) -> None:
+            while pending and pending[0][0] == tick:
+                _, changes = pending.pop(0)
+                _apply(sim, changes, registry, recorder)
+
+        sim.play(recorder, None, at_tick=at_tick, start_episode=start)
+
+
 def fork(
     parent: str | os.PathLike[str],
     at_tick: int,
@@ -370,13 +453,29 @@ def fork(
         + [{"tick": at_tick, "changes": changes.to_dict()}],
     }
     if progress:
-        progress(f"re-simulating {parent.name} to tick {at_tick}, then the fork")
+        progress(f"re-creating {parent.name} to tick {at_tick}, then the fork")
     final.parent.mkdir(parents=True, exist_ok=True)
+    snapshot = None if chain else _nearest_snapshot(recorded, at_tick, config.scenario.ticks)
     try:
         with open(partial, "wb") as f:
-            replay_forks(
-                config, [*chain, (at_tick, changes)], f, registry=source, extra={"fork": lineage}
-            )
+            forks = [*chain, (at_tick, changes)]
+            restored = False
+            if snapshot is not None:
+                if progress:
+                    progress(f"restoring the snapshot at the start of episode {snapshot[0]}")
+                try:
+                    _replay_from_snapshot(
+                        parent, recorded, config, snapshot, forks, f,
+                        registry=source, extra={"fork": lineage},
+                    )  # fmt: skip
+                    restored = True
+                except SnapshotError as exc:  # a damaged snapshot: the long way, from tick 0
+                    if progress:
+                        progress(f"warning: {exc}; re-simulating from tick 0 instead")
+                    f.seek(0)
+                    f.truncate()
+            if not restored:
+                replay_forks(config, forks, f, registry=source, extra={"fork": lineage})
         end_ns = at_tick * recorded.info.dt_ns
         difference, prefix, _ = first_difference(
             _before(parent, end_ns), _before(partial, end_ns), recorded.info.dt_ns

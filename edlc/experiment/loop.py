@@ -26,7 +26,11 @@ if TYPE_CHECKING:
 
     from edlc.record import Recorder
 
-__all__ = ["Simulation"]
+__all__ = ["SNAPSHOTS_PER_RUN", "Simulation"]
+
+SNAPSHOTS_PER_RUN = 20
+"""A run records a snapshot every ``episodes // 20`` episodes (at least every episode): a fork
+restores the nearest one and re-simulates at most that many episodes."""
 
 _MOVE, _DROPOFF, _FAILURE = int(RewardKind.MOVE), int(RewardKind.DROPOFF), int(RewardKind.FAILURE)
 """The codes as plain ints: an IntEnum member lookup costs two Python calls on every tick."""
@@ -91,7 +95,8 @@ class Simulation:
 
     def recorder(self, rec: Recorder) -> RunRecorder:
         """The recording side of this run, writing to ``rec`` (an open ``Recorder``)."""
-        return RunRecorder(rec, self.config, self.parts)
+        every = max(1, self.config.scenario.episodes // SNAPSHOTS_PER_RUN)
+        return RunRecorder(rec, self.config, self.parts, snapshot_every=every)
 
     def attach(self, rec: Recorder) -> RunRecorder:
         """Write the run's attachments and the initial graph; the recorder to :meth:`play` into."""
@@ -105,6 +110,7 @@ class Simulation:
         rec: RunRecorder | Recorder | None,
         progress: Callable[[EpisodeResult], None] | None,
         at_tick: Callable[[int], None] | None = None,
+        start_episode: int = 1,
     ) -> None:
         """Play every episode.
 
@@ -116,14 +122,17 @@ class Simulation:
                 tick: after the damage due then, before the teachers start the episode). It may
                 change the simulation (a fork: :mod:`edlc.experiment.fork`), ``config``
                 included: the episode count and the damage schedule are read again after it.
+            start_episode: The first episode to play (after a snapshot's restore).
         """
         if rec is not None and not isinstance(rec, RunRecorder):
             rec = self.recorder(rec)
-        episode = 0
+        episode = start_episode - 1
         while episode < self.config.scenario.episodes:
             episode += 1
             sc = self.config.scenario
             first = (episode - 1) * sc.ticks
+            if rec is not None:
+                rec.snapshot(self, episode)
             for event in sc.damage_after(episode - 1):
                 kind = "periodic" if event.every is not None else "catastrophic"
                 if episode == 1:

@@ -38,10 +38,17 @@ class RunRecorder:
         parts: The run's parts (world, teachers, names).
     """
 
-    def __init__(self, rec: Recorder, config: RunConfig, parts: RunParts) -> None:
+    def __init__(
+        self,
+        rec: Recorder,
+        config: RunConfig,
+        parts: RunParts,
+        snapshot_every: int | None = None,
+    ) -> None:
         self.rec = rec
         self.config = config
         self.parts = parts
+        self.snapshot_every = snapshot_every
         self._serials: dict[int, NavGraph] = {}
 
     def attach(self) -> None:
@@ -196,6 +203,27 @@ class RunRecorder:
                 failed=batch.failed,
                 swarm=swarm.index,
             )
+
+    def snapshot(self, sim: Any, episode: int) -> None:
+        """``snapshots/episode-NNNNN.npz.zst`` at the start of every ``snapshot_every``-th episode.
+
+        Taken before the episode's damage, for forks (:mod:`edlc.experiment.snapshot`).
+        """
+        from edlc.experiment.snapshot import can_snapshot, capture, snapshot_name
+
+        every = self.snapshot_every
+        if not every or (episode - 1) % every or not can_snapshot(sim):
+            return
+        recorded = [self._serials.get(i) is t.model for i, t in enumerate(self.parts.teachers)]
+        first = (episode - 1) * sim.config.scenario.ticks
+        data = capture(sim, episode, recorded)
+        self.rec.add_attachment(snapshot_name(episode), data, "application/zstd", tick=first)
+
+    def recorded_models(self, flags: list[bool]) -> None:
+        """After a restore: the teacher models the run had recorded (not written again)."""
+        for i, (flag, teacher) in enumerate(zip(flags, self.parts.teachers, strict=True)):
+            if flag:
+                self._serials[i] = teacher.model
 
     def episode_summary(self, tick: int, **fields: Any) -> None:
         """``/episodes``: one teacher's figures of the episode (``Recorder.episode_summary``)."""

@@ -9,10 +9,12 @@ its plans.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from edlc.sim.graph import NavGraph
 from edlc.teachers.advert import Advert
+from edlc.teachers.base import TeacherError, scalar
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import Plan
 
@@ -57,3 +59,12 @@ class BraggartTeacher(OracleTeacher):
         state["kind"] = "braggart"
         state["promise"] = self.promise
         return state
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore a snapshot made by :meth:`state_dict` (the oracle's, then the promise)."""
+        if scalar(state.get("kind")) != "braggart":
+            raise TeacherError(
+                f"not a braggart teacher snapshot (kind={scalar(state.get('kind'))!r})"
+            )
+        super().load_state_dict({**state, "kind": "oracle"})
+        self.promise = float(scalar(state.get("promise", self.promise)))

@@ -9,6 +9,7 @@ students report (:func:`~edlc.teachers.dp.prediction_error`), which shows when i
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -162,6 +163,12 @@ class OracleTeacher:
         }
         state.update(self._model.to_arrays("model."))
         state.update(self._advertiser.earnings.to_arrays())
+        # Mid-run state (a run's snapshot; absent from a fresh teacher's artifact): the samples
+        # not measured yet and the last episode's statistics.
+        if self._pending:
+            state.update(Samples.concat(self._pending).to_arrays("pending."))
+        if self._last is not None:
+            state.update({f"last.{k}": v for k, v in self._last.to_dict().items()})
         return state
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -181,8 +188,13 @@ class OracleTeacher:
             episode = int(scalar(state["plan_episode"]))
         except KeyError as exc:
             raise TeacherError(f"oracle snapshot lacks {exc.args[0]!r}") from None
-        self._pending = []
-        self._last = None
+        self._pending = [Samples.from_arrays(state, "pending.")] if "pending.src" in state else []
+        last = {
+            f.name: scalar(state[f"last.{f.name}"])
+            for f in fields(UpdateStats)
+            if f"last.{f.name}" in state
+        }
+        self._last = UpdateStats(**last) if len(last) == len(fields(UpdateStats)) else None
         self._advertiser = Advertiser()
         self._advertiser.earnings.load_arrays(state)
         self._plan = self._make_plan(episode)

@@ -132,3 +132,36 @@ def test_the_cli_forks_and_verifies(tmp_path: Path) -> None:
     assert r.exit_code == 0 and "verified" in r.output
     with pytest.raises(ForkError, match="is the parent"):
         fork(parent, 3, parent)
+
+
+def test_runs_record_snapshots_and_a_fork_restores_the_nearest(tmp_path: Path) -> None:
+    parent = _parent(tmp_path, "graph", ("oracle", "dp-red"), False, False)
+    names = sorted(n for n in read_run(parent).attachments if n.startswith("snapshots/"))
+    assert names == [f"snapshots/episode-{e:05d}.npz.zst" for e in (1, 2, 3)]
+    said: list[str] = []
+    fork(parent, 47, tmp_path / "f.mcap", progress=said.append)
+    assert "restoring the snapshot at the start of episode 3" in said
+    assert _messages(tmp_path / "f.mcap") == _messages(parent)
+
+
+def test_a_damaged_snapshot_falls_back_to_re_simulation(tmp_path: Path) -> None:
+    from edlc.experiment.loop import Simulation
+    from edlc.experiment.snapshot import SnapshotError, restore
+
+    parent = _parent(tmp_path, "graph", ("dp",), False, False)
+    run_ = read_run(parent)
+    data = bytearray(run_.attachments["snapshots/episode-00003.npz.zst"].data)
+    data[len(data) // 2] ^= 0xFF
+    sim = Simulation(RunConfig.from_dict(run_.config))
+    with pytest.raises(SnapshotError, match="snapshot does not restore"):
+        restore(sim, bytes(data))
+    # the same damage in the file's snapshot: the fork says so and re-simulates from tick 0
+    real = fork_module._nearest_snapshot
+    try:
+        fork_module._nearest_snapshot = lambda *args: (3, bytes(data))
+        said: list[str] = []
+        fork(parent, 47, tmp_path / "f.mcap", progress=said.append)
+    finally:
+        fork_module._nearest_snapshot = real
+    assert any(s.startswith("warning: snapshot does not restore") for s in said)
+    assert _messages(tmp_path / "f.mcap") == _messages(parent)

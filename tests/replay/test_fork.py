@@ -144,7 +144,7 @@ def test_runs_record_snapshots_and_a_fork_restores_the_nearest(tmp_path: Path) -
     assert _messages(tmp_path / "f.mcap") == _messages(parent)
 
 
-def test_a_damaged_snapshot_falls_back_to_re_simulation(tmp_path: Path) -> None:
+def test_a_damaged_snapshot_falls_back_to_re_simulation(tmp_path: Path, monkeypatch) -> None:
     from edlc.experiment.loop import Simulation
     from edlc.experiment.snapshot import SnapshotError, restore
 
@@ -156,12 +156,8 @@ def test_a_damaged_snapshot_falls_back_to_re_simulation(tmp_path: Path) -> None:
     with pytest.raises(SnapshotError, match="snapshot does not restore"):
         restore(sim, bytes(data))
     # the same damage in the file's snapshot: the fork says so and re-simulates from tick 0
-    real = fork_module._nearest_snapshot
-    try:
-        fork_module._nearest_snapshot = lambda *args: (3, bytes(data))
-        said: list[str] = []
-        fork(parent, 47, tmp_path / "f.mcap", progress=said.append)
-    finally:
-        fork_module._nearest_snapshot = real
+    monkeypatch.setattr("edlc.experiment.fork._nearest_snapshot", lambda *a: (3, bytes(data)))
+    said: list[str] = []
+    fork(parent, 47, tmp_path / "f.mcap", progress=said.append)
     assert any(s.startswith("warning: snapshot does not restore") for s in said)
     assert _messages(tmp_path / "f.mcap") == _messages(parent)

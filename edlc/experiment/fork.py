@@ -120,6 +120,7 @@ class ForkResult:
     tick: int
     parent: Path
     prefix_messages: int
+    checked_messages: int
     messages: int
     changes: ForkChanges
 
@@ -128,7 +129,8 @@ class ForkResult:
         what = "no change" if self.changes.empty else _describe_changes(self.changes)
         return (
             f"forked {self.parent.name} at tick {self.tick} ({what}) -> {self.path}: "
-            f"{self.prefix_messages} messages before the fork verified, {self.messages} in all"
+            f"{self.prefix_messages} messages before the fork ({self.checked_messages} "
+            f"re-simulated and checked), {self.messages} in all"
         )
 
 
@@ -476,21 +478,28 @@ def fork(
                     f.truncate()
             if not restored:
                 replay_forks(config, forks, f, registry=source, extra={"fork": lineage})
-        end_ns = at_tick * recorded.info.dt_ns
-        difference, prefix, _ = first_difference(
-            _before(parent, end_ns), _before(partial, end_ns), recorded.info.dt_ns
+        dt = recorded.info.dt_ns
+        end_ns = at_tick * dt
+        # what was re-simulated before the fork tick must be the parent's (the part copied from
+        # the parent before a restored snapshot is the parent's by construction)
+        start_ns = (snapshot[0] - 1) * config.scenario.ticks * dt if restored and snapshot else 0
+        difference, checked, _ = first_difference(
+            _between(parent, start_ns, end_ns), _between(partial, start_ns, end_ns), dt
         )
         if difference is not None:
             raise ForkError(
                 f"{parent}: does not re-simulate up to the fork tick ({difference.describe()}); "
                 "nothing written"
             )
-        messages = sum(1 for _ in _messages(partial))
+        messages, prefix = 0, 0
+        for _, _, log_time, _ in _messages(partial):
+            messages += 1
+            prefix += log_time < end_ns
         os.replace(partial, final)
     finally:
         if partial.exists():
             partial.unlink()
-    return ForkResult(final, at_tick, parent, prefix, messages, changes)
+    return ForkResult(final, at_tick, parent, prefix, checked, messages, changes)
 
 
 def _messages(path: Path) -> Any:
@@ -499,8 +508,8 @@ def _messages(path: Path) -> Any:
     return iter_messages(path)
 
 
-def _before(path: Path, end_ns: int) -> bytes:
-    """A copy of the file's messages logged before ``end_ns`` (for the prefix comparison)."""
+def _between(path: Path, start_ns: int, end_ns: int) -> bytes:
+    """A copy of the file's messages logged in ``[start_ns, end_ns)`` (for the comparison)."""
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
@@ -510,8 +519,10 @@ def _before(path: Path, end_ns: int) -> bytes:
     ids: dict[int, int] = {}
     schemas: dict[int, int] = {}
     with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
-            if message.log_time >= end_ns:
+        for schema, channel, message in make_reader(f).iter_messages(
+            starting_at=start_ns, ending_before=end_ns, log_time_order=False
+        ):
+            if not start_ns <= message.log_time < end_ns:
                 continue
             if channel.id not in ids:
                 sid = 0

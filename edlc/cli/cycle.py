@@ -19,6 +19,7 @@ from edlc.cli.options import (
     SEED,
     SETS,
     TICKS,
+    Gate,
     load_cli_scenario,
 )
 
@@ -31,8 +32,12 @@ def cycle_command(
     teacher: Annotated[str, typer.Option("--teacher", "-t", help="Registry name.")] = "dp",
     kind: Annotated[str, typer.Option(help="Kind of version 1 if the registry has none.")] = "dp",
     gate: Annotated[
-        bool, typer.Option(help="Promote only candidates that beat the deployed version.")
-    ] = False,
+        Gate,
+        typer.Option(
+            help="Promote a candidate only if it is no worse than the deployed version: on a "
+            "held-out run (heldout), or forked at the run's worst moment (fork: both numbers)."
+        ),
+    ] = Gate.off,
     eval_episodes: Annotated[int, typer.Option(min=1, help="Episodes per gate evaluation.")] = 5,
     robots: ROBOTS = None,
     nodes: NODES = None,
@@ -56,7 +61,8 @@ def cycle_command(
 
     Examples:
       edlc cycle --iterations 3 --scenario paper-catastrophic
-      edlc cycle -s small --iterations 2 --gate --registry /tmp/reg
+      edlc cycle -s small --iterations 2 --gate heldout --registry /tmp/reg
+      edlc cycle -s paper-catastrophic --gate fork   # judge candidates after the catastrophe
       edlc cycle -s paper-catastrophic --episodes 6 --set damage.0.after_episode=3
     """
     from rich.console import Console
@@ -81,7 +87,7 @@ def cycle_command(
         teacher=teacher,
         kind=kind,
         iterations=iterations,
-        gate=gate,
+        gate=gate.value,
         eval_episodes=eval_episodes,
         registry=registry,
         out_dir=out,
@@ -95,7 +101,7 @@ def cycle_command(
     table = Table(
         title=f"EDLC cycle on {sc.name} (ledger: {out / 'ledger.json'})", title_justify="left"
     )
-    for col in (
+    columns = [
         "iter",
         "deployed",
         "early reward",
@@ -103,15 +109,18 @@ def cycle_command(
         "candidate",
         "eval deployed",
         "eval candidate",
-        "decision",
-    ):
-        table.add_column(col, justify="right" if "reward" in col or "eval" in col else "left")
+    ]
+    if gate is Gate.fork:
+        columns += ["fork at ep", "fork deployed", "fork candidate"]
+    for col in (*columns, "decision"):
+        right = "reward" in col or "eval" in col or "fork" in col
+        table.add_column(col, justify="right" if right else "left")
 
     def fmt(value: float | None) -> str:
         return "-" if value is None else f"{value:,.0f}"
 
     for e in ledger:
-        table.add_row(
+        cells = [
             str(e.iteration),
             e.deployed,
             fmt(e.reward_early),
@@ -119,8 +128,10 @@ def cycle_command(
             e.candidate,
             fmt(e.eval_deployed),
             fmt(e.eval_candidate),
-            e.decision,
-        )
+        ]
+        if gate is Gate.fork:
+            cells += [str(e.fork_episode), fmt(e.fork_deployed), fmt(e.fork_candidate)]
+        table.add_row(*cells, e.decision)
     Console().print(table)
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "TICKS",
     "Engine",
     "Format",
+    "Gate",
     "OptionError",
     "World",
     "load_cli_scenario",
@@ -65,6 +66,14 @@ class World(StrEnum):
 
     graph = "graph"
     physics = "physics"
+
+
+class Gate(StrEnum):
+    """``--gate`` of ``edlc cycle``: how a candidate teacher is judged before it is deployed."""
+
+    off = "off"
+    heldout = "heldout"
+    fork = "fork"
 
 
 class Format(StrEnum):

@@ -10,9 +10,13 @@ design-time loop, Fig. 4 of the seed paper):
 3. **report**: per-episode rewards of the run (early = the first ``early`` episodes);
 4. **retrain** the teacher offline from the run's samples, starting from the deployed version,
    and register the result as a new version with alias ``candidate``;
-5. **gate**: with ``gate``, simulate ``eval_episodes`` episodes on a held-out robot seed with the
-   candidate and with the deployed version, and promote (deploy) the candidate only if its mean
-   reward is at least the deployed one's; without ``gate`` the candidate is always promoted.
+5. **gate**: with ``gate="heldout"``, simulate ``eval_episodes`` episodes on a held-out robot
+   seed with the candidate and with the deployed version, and promote (deploy) the candidate only
+   if its mean reward is at least the deployed one's. With ``gate="fork"``, also fork the
+   iteration's run at its worst moment (the start of the episode after the largest drop in
+   reward, :mod:`edlc.experiment.fork`) with the candidate, and decide on that: the candidate's
+   mean reward from there on against the deployed version's in the run itself (the same world,
+   the same state, the same moment). Without a gate the candidate is always promoted.
 
 The ledger (one :class:`Iteration` per turn: versions, runs, metrics, decision) is returned and
 written as JSON next to the runs.
@@ -50,11 +54,56 @@ class Iteration:
     decision: str
     eval_deployed: float | None = None
     eval_candidate: float | None = None
+    fork_episode: int | None = None
+    fork_deployed: float | None = None
+    fork_candidate: float | None = None
+    fork_run: str | None = None
     retrain: dict[str, Any] = field(default_factory=dict)
+
+
+def _fork_gate(
+    entry: Iteration,
+    run_path: Path,
+    rewards: list[float],
+    ticks: int,
+    candidate: str,
+    registry: TeacherSource,
+    out_dir: Path,
+) -> None:
+    """Fork the run at its worst moment with the candidate; note both rewards from there on."""
+    from edlc.experiment.fork import ForkChanges, fork
+    from edlc.record import read_run
+
+    episode = worst_moment(rewards)
+    out = out_dir / f"{run_path.stem}-fork-ep{episode}-{candidate.replace('@', '_')}.mcap"
+    fork(
+        run_path, (episode - 1) * ticks, out, ForkChanges(teachers=(candidate,)), registry=registry
+    )
+    frame = read_run(out, topics=["/episodes"], warn=False).frame("/episodes")
+    after = frame[frame["episode"] >= episode]["reward"].tolist()
+    entry.fork_episode = episode
+    entry.fork_deployed = _mean(rewards[episode - 1 :])
+    entry.fork_candidate = _mean([float(x) for x in after])
+    entry.fork_run = str(out)
 
 
 def _mean(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else float("nan")
+
+
+GATES = ("off", "heldout", "fork")
+"""The gates of :func:`run_cycle`."""
+
+
+def worst_moment(rewards: list[float]) -> int:
+    """The episode (from 1) after the largest drop in reward (the lowest one if none drops)."""
+    if len(rewards) < 2:
+        return 1
+    drops = [rewards[i - 1] - rewards[i] for i in range(1, len(rewards))]
+    best = max(range(len(drops)), key=lambda i: (drops[i], -i))
+    if drops[best] <= 0:  # no drop: the worst episode after the first
+        return 2 + min(range(len(rewards) - 1), key=lambda i: (rewards[i + 1], i))
+    return best + 2
 
 
 def _simulate(
@@ -71,7 +120,7 @@ def run_cycle(
     teacher: str = "dp",
     kind: str = "dp",
     iterations: int = 3,
-    gate: bool = False,
+    gate: bool | str = False,
     eval_episodes: int = 5,
     early: int = 5,
     registry: Registry | str | os.PathLike[str] | None = None,
@@ -85,7 +134,10 @@ def run_cycle(
         teacher: Registry name of the teacher.
         kind: Teacher kind for version 1 when the registry has none.
         iterations: Turns of the cycle.
-        gate: Promote a candidate only if it beats the deployed version on a held-out evaluation.
+        gate: ``"heldout"`` (or ``True``): promote a candidate only if it is no worse than the
+            deployed version on a held-out evaluation; ``"fork"``: also fork the run at its worst
+            moment with the candidate and decide on that; ``"off"`` (or ``False``): always
+            promote.
         eval_episodes: Episodes of each held-out evaluation.
         early: Episodes that count as "early" in the ledger.
         registry: The registry (default: the default registry).
@@ -97,6 +149,12 @@ def run_cycle(
     from edlc.lifecycle.registry.model import json_safe
     from edlc.lifecycle.retrain import retrain_runs
 
+    if isinstance(gate, bool):
+        gate = "heldout" if gate else "off"
+    if gate not in GATES:
+        from edlc.errors import EdlcError
+
+        raise EdlcError(f"gate must be one of {', '.join(GATES)}, not {gate!r}")
     reg = open_registry(registry)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -132,9 +190,14 @@ def run_cycle(
             decision="promoted",
             retrain={**retrained.changes, **retrained.evaluation},
         )
-        if gate:
+        if gate != "off":
+            damage = [  # the damage events that fall inside the shorter evaluation
+                d
+                for d in sc.to_dict()["damage"]
+                if d.get("after_episode") is None or d["after_episode"] <= eval_episodes
+            ]
             held_out = sc.with_overrides(
-                {"seed": 10_000 + scenario.seed + i, "episodes": eval_episodes}
+                {"seed": 10_000 + scenario.seed + i, "episodes": eval_episodes, "damage": damage}
             )
             base = _simulate(held_out, deployed, reg, None)
             cand = _simulate(held_out, candidate.spec, reg, None)
@@ -142,6 +205,11 @@ def run_cycle(
             entry.eval_candidate = _mean(cand.rewards(cand.teacher_names[0]))
             if entry.eval_candidate < entry.eval_deployed:
                 entry.decision = "rejected"
+        if gate == "fork":
+            _fork_gate(entry, path, rewards, sc.ticks, candidate.spec, reg, out_dir)
+            assert entry.fork_candidate is not None and entry.fork_deployed is not None
+            promoted = entry.fork_candidate >= entry.fork_deployed
+            entry.decision = "promoted" if promoted else "rejected"
         if entry.decision == "promoted":
             reg.deploy(teacher, candidate.version)
         ledger.append(entry)

@@ -95,6 +95,7 @@ def test_gate_promotes_only_a_candidate_that_is_no_worse(tmp_path):
             "--episodes",
             "3",
             "--gate",
+            "heldout",
             "--eval-episodes",
             "1",
             "--registry",
@@ -111,3 +112,31 @@ def test_gate_promotes_only_a_candidate_that_is_no_worse(tmp_path):
     assert entry["decision"] == ("promoted" if promoted else "rejected")
     assert Registry(reg).aliases("dp")["deployed"] == (2 if promoted else 1)
     assert Registry(reg).aliases("dp")["candidate"] == 2
+
+
+def test_the_fork_gate_judges_the_candidate_at_the_runs_worst_moment(tmp_path):
+    from edlc.lifecycle.cycle import worst_moment
+    from edlc.record import read_run
+
+    assert worst_moment([5.0, 9.0, 2.0, 3.0]) == 3  # after the drop from 9 to 2
+    assert worst_moment([1.0, 2.0, 3.0]) == 2  # no drop: the lowest after the first
+    assert worst_moment([4.0]) == 1
+    reg, out = tmp_path / "registry", tmp_path / "runs"
+    res = CliRunner().invoke(
+        app,
+        ["cycle", "-s", "paper-catastrophic", "--episodes", "4", "--robots", "4", "--nodes",
+         "30", "--ticks", "25", "--set", "damage.0.after_episode=2", "--iterations", "1",
+         "--gate", "fork", "--eval-episodes", "1", "--registry", str(reg), "--out", str(out)],
+        env={"COLUMNS": "200"},
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "fork deployed" in res.output and "fork candidate" in res.output
+    (entry,) = strict_json((out / "ledger.json").read_text())
+    assert entry["eval_deployed"] is not None  # both numbers: held out and forked
+    assert entry["fork_episode"] >= 2 and entry["fork_candidate"] is not None
+    promoted = entry["fork_candidate"] >= entry["fork_deployed"]
+    assert entry["decision"] == ("promoted" if promoted else "rejected")
+    forked = read_run(entry["fork_run"])
+    lineage = forked.info.extra["fork"]
+    assert lineage["chain"][0]["tick"] == (entry["fork_episode"] - 1) * 25
+    assert lineage["chain"][0]["changes"]["teachers"] == [entry["candidate"]]

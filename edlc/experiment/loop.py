@@ -28,10 +28,10 @@ if TYPE_CHECKING:
 
 __all__ = ["SNAPSHOTS_PER_RUN", "Simulation"]
 
-SNAPSHOTS_PER_RUN = 10
-"""A run records a snapshot every ``episodes // 10`` episodes (at least every episode): a fork
-restores the nearest one and re-simulates at most that many episodes (paper runs: ~7% of the
-file for the snapshots)."""
+SNAPSHOTS_PER_RUN = 12
+"""A run records a snapshot every ``episodes // 12`` episodes (at least every episode): a fork
+restores the nearest one and re-simulates at most that many episodes (a 100-episode paper run:
+13 snapshots, every 8 episodes, about 7% of the file)."""
 
 _MOVE, _DROPOFF, _FAILURE = int(RewardKind.MOVE), int(RewardKind.DROPOFF), int(RewardKind.FAILURE)
 """The codes as plain ints: an IntEnum member lookup costs two Python calls on every tick."""

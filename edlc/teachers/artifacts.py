@@ -105,7 +105,7 @@ def _braggart_from_state(state: Mapping[str, Any]) -> Teacher:
         name=str(scalar(state["name"])),
         promise=float(scalar(state["promise"])),
     )
-    teacher.load_state_dict({**state, "kind": "oracle"})  # it restores as the oracle it extends
+    teacher.load_state_dict(state)
     return teacher
 
 

@@ -36,7 +36,7 @@ import numpy as np
 from edlc.errors import EdlcError
 from edlc.experiment.config import RunConfig, decision_node_ids, teacher_labels
 from edlc.experiment.loop import Simulation
-from edlc.experiment.run import _output_paths
+from edlc.experiment.run import _output_paths, run_recorder
 from edlc.experiment.snapshot import SnapshotError
 from edlc.teachers.base import TeacherSource
 
@@ -282,20 +282,9 @@ def replay_forks(
     extra: Mapping[str, Any] | None = None,
 ) -> Simulation:
     """Play ``config`` into ``out`` with each fork's changes made at its tick (in tick order)."""
-    from edlc.record import Recorder
-    from edlc.xbt.io import digest
-
     sim = Simulation(config, registry=registry)
     pending = sorted(forks, key=lambda f: f[0])
-    with Recorder(
-        out,
-        dt_ns=sim.dt_ns,
-        config=config.to_dict(),
-        seed=config.scenario.seed,
-        teacher_versions=sim.teacher_versions(),
-        design_digest=digest(config.tree),
-        extra=dict(extra or {}),
-    ) as rec:
+    with run_recorder(out, sim, extra=extra) as rec:
         recorder = sim.attach(rec)
 
         def at_tick(tick: int) -> None:
@@ -341,24 +330,14 @@ def _replay_from_snapshot(
     from mcap.reader import make_reader
 
     from edlc.experiment.snapshot import restore
-    from edlc.record import Recorder
     from edlc.record import schemas as S
-    from edlc.xbt.io import digest
 
     episode, data = snapshot
     sim = Simulation(config, registry=registry)
     first_ns = (episode - 1) * config.scenario.ticks * sim.dt_ns
     classes = {**S.OWN_SCHEMAS, "foxglove.PointCloud": S.PointCloud, "foxglove.Log": S.Log}
     pending = sorted(forks, key=lambda f: f[0])
-    with Recorder(
-        out,
-        dt_ns=sim.dt_ns,
-        config=config.to_dict(),
-        seed=config.scenario.seed,
-        teacher_versions=sim.teacher_versions(),
-        design_digest=digest(config.tree),
-        extra=dict(extra),
-    ) as rec:
+    with run_recorder(out, sim, extra=extra) as rec:
         with open(parent, "rb") as f:
             reader = make_reader(f)
             for a in reader.iter_attachments():
@@ -410,18 +389,11 @@ def fork(
         ForkError: A bad tick or change, or a parent whose prefix does not re-simulate.
         EdlcError: The parent is not a complete edlc run.
     """
-    from edlc.experiment.verify import _artifact_registry, first_difference
-    from edlc.record import read_run
+    from edlc.experiment.verify import _artifact_registry, first_difference, recorded_config
 
     changes = changes or ForkChanges()
     parent = Path(parent)
-    recorded = read_run(parent, topics=[], warn=False)
-    if not recorded.complete:
-        raise ForkError(f"{parent}: the recording is incomplete; `edlc recover` it first")
-    data = recorded.info.config
-    if not data or "scenario" not in data:
-        raise ForkError(f"{parent}: no edlc run configuration in the file (edlc.run metadata)")
-    config = RunConfig.from_dict(data)
+    recorded, config = recorded_config(parent)
     chain = [
         (int(f["tick"]), ForkChanges.from_dict(f["changes"]))
         for f in recorded.info.extra.get("fork", {}).get("chain", [])

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 from edlc.errors import EdlcError
 from edlc.experiment.config import EpisodeResult, RunConfig, RunInterrupted, RunResult
@@ -50,6 +50,29 @@ def _output_paths(out: Path) -> tuple[Path, Path]:
     return out, partial
 
 
+def run_recorder(
+    target: Path | BinaryIO,
+    sim: Simulation,
+    *,
+    flush_every_ticks: int | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> Recorder:
+    """The recorder of a simulation's run: its ``edlc.run`` record made from its config."""
+    from edlc.record import Recorder
+
+    config = sim.config
+    return Recorder(
+        target,
+        dt_ns=sim.dt_ns,
+        config=config.to_dict(),
+        seed=config.scenario.seed,
+        teacher_versions=sim.teacher_versions(),
+        design_digest=digest(config.tree),
+        flush_every_ticks=flush_every_ticks,
+        extra=extra,
+    )
+
+
 def run(
     config: RunConfig,
     out: str | os.PathLike[str] | BinaryIO | None,
@@ -83,18 +106,9 @@ def run(
     if out is None:
         sim.play(None, progress)
         return sim.result(None, time.perf_counter() - started)
-    from edlc.record import Recorder
 
     def open_recorder(target: Path | BinaryIO) -> Recorder:
-        return Recorder(
-            target,
-            dt_ns=sim.dt_ns,
-            config=config.to_dict(),
-            seed=config.scenario.seed,
-            teacher_versions=sim.teacher_versions(),
-            design_digest=digest(config.tree),
-            flush_every_ticks=flush_every_ticks,
-        )
+        return run_recorder(target, sim, flush_every_ticks=flush_every_ticks)
 
     if not isinstance(out, str | os.PathLike):
         with open_recorder(out) as rec:

@@ -149,15 +149,14 @@ def first_difference(
         ticks.add(tick)
 
 
-def verify_run(path: str | Path) -> VerifyResult:
-    """Re-simulate the run recorded in ``path`` and compare it with the file.
+def recorded_config(path: Path) -> tuple[Run, RunConfig]:
+    """The run recorded in ``path`` (no messages read) and its configuration.
 
     Raises:
         EdlcError: The file is incomplete or does not hold a re-simulable run.
     """
-    from edlc.record import read_run  # pandas: only when verifying
+    from edlc.record import read_run  # pandas: only when re-simulating
 
-    path = Path(path)
     recorded = read_run(path, topics=[], warn=False)
     if not recorded.complete:
         raise EdlcError(f"{path}: the recording is incomplete; `edlc recover` it first")
@@ -165,9 +164,19 @@ def verify_run(path: str | Path) -> VerifyResult:
     if not data or "scenario" not in data:
         raise EdlcError(f"{path}: no edlc run configuration in the file (edlc.run metadata)")
     try:
-        config = RunConfig.from_dict(data)
+        return recorded, RunConfig.from_dict(data)
     except (KeyError, TypeError, ValueError) as exc:
         raise EdlcError(f"{path}: the recorded configuration cannot be rebuilt: {exc}") from None
+
+
+def verify_run(path: str | Path) -> VerifyResult:
+    """Re-simulate the run recorded in ``path`` and compare it with the file.
+
+    Raises:
+        EdlcError: The file is incomplete or does not hold a re-simulable run.
+    """
+    path = Path(path)
+    recorded, config = recorded_config(path)
     registry = _artifact_registry(recorded)
     buffer = io.BytesIO()
     lineage = recorded.info.extra.get("fork")

@@ -29,7 +29,7 @@ from edlc.record.errors import (
 )
 from edlc.record.scan import RawRecording, scan
 
-__all__ = ["AttachmentData", "Run", "RunInfo", "TopicInfo", "read_run"]
+__all__ = ["AttachmentData", "Run", "RunInfo", "TopicInfo", "read_all", "read_run"]
 
 
 @dataclass(frozen=True)
@@ -351,6 +351,24 @@ class Run:
     def __repr__(self) -> str:
         state = "complete" if self.complete else "incomplete"
         return f"Run({str(self.path)!r}, {state}, ticks={self.ticks}, topics={len(self.topics)})"
+
+
+def read_all(path: str | os.PathLike[str]) -> Run:
+    """Read a run and decode every table of every topic (quietly: warnings stay in the Run).
+
+    What ``recover`` checks its copy with and what the fuzz suite reads damaged files with.
+
+    Raises:
+        RecordError: The file, or a topic in it, cannot be read.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = read_run(path)
+        for topic in run.topics:
+            run.frame(topic)
+            if run.topics[topic].schema == "edlc.GraphSnapshot":
+                run.frame(topic, "nodes")
+    return run
 
 
 def read_run(

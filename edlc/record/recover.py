@@ -9,7 +9,6 @@ chunk index and a summary, plus an ``edlc.recovered`` metadata record saying wha
 from __future__ import annotations
 
 import os
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 from mcap.writer import Writer
 
 from edlc.record.errors import RecordError, RecoverError
-from edlc.record.reader import RunInfo, read_run
+from edlc.record.reader import RunInfo, read_all
 from edlc.record.scan import RUN_METADATA, scan
 
 __all__ = ["RecoveryReport", "recover"]
@@ -198,11 +197,7 @@ def recover(
 def _check_readable(path: Path, source: Path) -> None:
     """Read the recovered file back, every topic decoded; never hand out a file that fails."""
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            run = read_run(path)
-            for topic in run.topics:
-                run.frame(topic)
+        read_all(path)
     except RecordError as exc:
         raise RecoverError(
             f"{source}: cannot recover: the copy would not be readable ({exc}); nothing written"

@@ -272,17 +272,13 @@ def exercise_run(path: Path) -> str:
     Every exception that is not an ``EdlcError`` propagates: that is a crash.
     """
     from edlc.errors import EdlcError
-    from edlc.record import read_run
     from edlc.record.info import format_summary, run_summary
+    from edlc.record.reader import read_all
 
     try:
+        read_all(path)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            run = read_run(path)
-            for topic in run.topics:
-                run.frame(topic)
-                if topic == "/world/graph":
-                    run.frame(topic, "nodes")
             format_summary(run_summary(path))
     except EdlcError as exc:
         return f"error: {exc}"

@@ -177,18 +177,7 @@ def spawn_viewer(
     Raises:
         RerunError: There is no display, or the viewer cannot be started.
     """
-    if os.name == "posix" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        import sys
-
-        if sys.platform.startswith("linux"):
-            raise RerunError(
-                "cannot start the Rerun viewer: no display (DISPLAY is not set); "
-                "write a file with --rrd OUT.rrd and open it with `rerun OUT.rrd`"
-            )
-    # rr.spawn looks the viewer up on PATH: put the one bundled with rerun-sdk first.
-    viewer_dir = str(_viewer_binary().parent)
-    if viewer_dir not in os.environ.get("PATH", "").split(os.pathsep):
-        os.environ["PATH"] = viewer_dir + os.pathsep + os.environ.get("PATH", "")
+    prepare_viewer("write a file with --rrd OUT.rrd and open it with `rerun OUT.rrd`")
     rec = _stream(run.path, application_id, None)
     try:
         rec.spawn(default_blueprint=_blueprint())
@@ -199,6 +188,24 @@ def spawn_viewer(
     rows = log_run(run, rec, carry_graph=carry_graph)
     rec.flush(timeout_sec=60.0)
     return ExportReport(None, rows)
+
+
+def prepare_viewer(hint: str) -> None:
+    """Check that a viewer can be spawned here, and put the bundled one first on ``PATH``.
+
+    Raises:
+        RerunError: No display (Linux without ``DISPLAY``/``WAYLAND_DISPLAY``); ``hint`` says
+            what to do instead.
+    """
+    import sys
+
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if os.name == "posix" and headless and sys.platform.startswith("linux"):
+        raise RerunError(f"cannot start the Rerun viewer: no display (DISPLAY is not set); {hint}")
+    # rr.spawn looks the viewer up on PATH: put the one bundled with rerun-sdk first.
+    viewer_dir = str(_viewer_binary().parent)
+    if viewer_dir not in os.environ.get("PATH", "").split(os.pathsep):
+        os.environ["PATH"] = viewer_dir + os.pathsep + os.environ.get("PATH", "")
 
 
 def _free_port() -> int:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from edlc.record.scan import RUN_METADATA, RawRecording, _dt_ns
-from edlc.replay.rerun.export import RerunError, _blueprint, _stream, _viewer_binary
+from edlc.replay.rerun.export import RerunError, _blueprint, _stream, prepare_viewer
 
 __all__ = ["LiveView"]
 
@@ -45,7 +45,6 @@ class LiveView:
         target: str | None = None,
         name: Path | None = None,
     ) -> None:
-        import os
 
         from edlc.replay.rerun.log import LiveState, _Logger
 
@@ -55,16 +54,8 @@ class LiveView:
         blueprint = _blueprint()
         try:
             if sink == "spawn":
-                if os.name == "posix" and not (
-                    os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-                ):
-                    raise RerunError(
-                        "cannot start the Rerun viewer: no display (DISPLAY is not set); use "
-                        "--rerun-connect URL or, after the run, edlc replay RUN --rrd OUT.rrd"
-                    )
-                viewer_dir = str(_viewer_binary().parent)
-                if viewer_dir not in os.environ.get("PATH", "").split(os.pathsep):
-                    os.environ["PATH"] = viewer_dir + os.pathsep + os.environ.get("PATH", "")
+                prepare_viewer("use --rerun-connect URL or, after the run, "
+                               "edlc replay RUN --rrd OUT.rrd")  # fmt: skip
                 self.rec.spawn(default_blueprint=blueprint)
             elif sink == "connect":
                 if target:

@@ -389,7 +389,12 @@ def fork(
         ForkError: A bad tick or change, or a parent whose prefix does not re-simulate.
         EdlcError: The parent is not a complete edlc run.
     """
-    from edlc.experiment.verify import _artifact_registry, first_difference, recorded_config
+    from edlc.experiment.verify import (
+        _artifact_registry,
+        first_difference,
+        iter_messages,
+        recorded_config,
+    )
 
     changes = changes or ForkChanges()
     parent = Path(parent)
@@ -464,7 +469,7 @@ def fork(
                 "nothing written"
             )
         messages, prefix = 0, 0
-        for _, _, log_time, _ in _messages(partial):
+        for _, _, log_time, _ in iter_messages(partial):
             messages += 1
             prefix += log_time < end_ns
         os.replace(partial, final)
@@ -472,12 +477,6 @@ def fork(
         if partial.exists():
             partial.unlink()
     return ForkResult(final, at_tick, parent, prefix, checked, messages, changes)
-
-
-def _messages(path: Path) -> Any:
-    from edlc.experiment.verify import iter_messages
-
-    return iter_messages(path)
 
 
 def _between(path: Path, start_ns: int, end_ns: int) -> bytes:
@@ -533,9 +532,3 @@ class _Sources:
         raise ForkError(
             f"teacher {spec!r}: " + ("; ".join(errors) or "no registry to load it from")
         )
-
-
-def fork_info(extra: Mapping[str, Any]) -> dict[str, Any] | None:
-    """The fork lineage of a run's ``edlc.run`` record (``None``: not a fork)."""
-    value = extra.get("fork")
-    return value if isinstance(value, dict) else None

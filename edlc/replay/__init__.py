@@ -10,5 +10,19 @@ recording side never imports this package.
 * :mod:`~edlc.replay.rerun`: export to a Rerun recording or a live viewer (``edlc replay --rerun``).
 
 Re-simulating a recording and comparing it (``edlc replay --verify``) is
-:mod:`edlc.experiment.verify`: it needs the simulation, which sits above the format.
+:mod:`edlc.experiment.verify`, and forking one (``edlc replay --fork-at``) is
+:mod:`edlc.experiment.fork`: they need the simulation. ``edlc.replay.fork`` and
+``edlc.replay.ForkChanges`` are that module's, imported on first use.
 """
+
+from typing import Any
+
+__all__ = ["ForkChanges", "fork"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:  # lazily: the simulation (numba, teachers) only when forking
+        from edlc.experiment import fork as fork_module
+
+        return getattr(fork_module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -67,8 +67,8 @@ def compiled_support(
     if tree != rescue_design():
         name = design_name or tree.name or "root"
         return f"the compiled engine runs the bundled rescue design only, not {name!r}"
-    if world_kind != "graph":
-        return f"the compiled engine runs the graph world only, not the {world_kind} world"
+    if world_kind not in ("graph", "physics"):
+        return f"the compiled engine runs the graph and physics worlds, not the {world_kind} world"
     if trace:
         return "the compiled engine does not record /xbt/trace (use --engine batched)"
     return None
@@ -192,6 +192,10 @@ def rescue_engine(
             tree, world_kind=world_kind, trace=tracer is not None, design_name=design_name
         )
         if why is None and (mode == "compiled" or JIT):
+            if world_kind == "physics":  # (the physics world's go: moves over several ticks)
+                from edlc.sim.rescue.compiled_physics import CompiledPhysicsRescue
+
+                return CompiledPhysicsRescue(n_agents)
             return CompiledRescue(n_agents)
         if mode == "compiled":
             raise XbtError(str(why))

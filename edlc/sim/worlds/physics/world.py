@@ -224,7 +224,7 @@ class PhysicsWorld:
         failed = ~arrived & (~exists | (resume & (self.blocked[agents] | timed_out)))
         fresh = exists & ~resume
         running = ~arrived & ~failed
-        self._start(agents[fresh], src[fresh], dst[fresh], tick)
+        self.start_drives(agents[fresh], src[fresh], dst[fresh], tick)
         self.last_tick[agents[running]] = tick
         done = ~running
         self.active[agents[done]] = False
@@ -292,7 +292,7 @@ class PhysicsWorld:
                 self.failures += 1
                 return Status.FAILED
             if not resume:
-                self._start(np.array([i]), np.array([src]), np.array([dst]), tick)
+                self.start_drives(np.array([i]), np.array([src]), np.array([dst]), tick)
             self.last_tick[i] = tick
             return Status.RUNNING
         self.active[i] = False
@@ -320,7 +320,12 @@ class PhysicsWorld:
             self._edges = (graph, frozenset(graph.keys.tolist()))
         return u * graph.n_nodes + v in self._edges[1]
 
-    def _start(self, robots: np.ndarray, src: np.ndarray, dst: np.ndarray, tick: int) -> None:
+    def start_drives(self, robots: np.ndarray, src: np.ndarray, dst: np.ndarray, tick: int) -> None:
+        """Start the drives ``src -> dst`` of ``robots`` (each at most once) at ``tick``.
+
+        The part of ``go`` that lays out the corridor's lane (the compiled engine calls it after
+        its kernel for the drives the kernel started).
+        """
         if not robots.size:
             return
         xy = self.graph.coords

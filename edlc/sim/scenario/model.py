@@ -15,9 +15,16 @@ from __future__ import annotations
 import hashlib
 import re
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    model_serializer,
+    model_validator,
+)
 
 from edlc.errors import EdlcError
 from edlc.sim.generate import damage, default_sites, generate_graph, teacher_map
@@ -43,10 +50,14 @@ __all__ = [
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 NoiseModeField = Literal["absolute", "relative"]
+MAX_DEGREE = 1_000.0
+"""Largest mean degree: ``graph.degree``, ``damage.add_degree``, ``teacher_map.extra_degree``."""
+Degree = Annotated[float, Field(ge=0.0, le=MAX_DEGREE)]
 
 
 MAX_NODES = 20_000
-"""Largest graph: generating it draws one uniform per node pair (400M at this size, seconds)."""
+"""Largest graph: without ``graph.degree`` generating it draws one uniform per node pair (400M at
+this size, seconds); plans hold ``(sites + 1, nodes)`` tables (12 bytes an entry)."""
 MAX_ROBOTS = 1_000_000
 """Largest swarm (about 200 bytes of arrays per robot, and a plan row per robot and tick)."""
 MAX_TICKS = 1_000_000
@@ -62,13 +73,35 @@ class ScenarioError(EdlcError):
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
+    _OMIT_UNSET: ClassVar[tuple[str, ...]] = ()
+    """Fields left out of dumps while ``None``: options added later, so that scenarios without
+    them dump (and record) exactly as before they existed."""
+
+    @model_serializer(mode="wrap")
+    def _omit_unset(self, handler: SerializerFunctionWrapHandler) -> Any:
+        data = handler(self)
+        for key in self._OMIT_UNSET:
+            if isinstance(data, dict) and data.get(key, 0) is None:
+                del data[key]
+        return data
+
 
 class GraphParams(_Model):
-    """How the world graph is generated (:func:`edlc.sim.generate.generate_graph`)."""
+    """How the world graph is generated (:func:`edlc.sim.generate.generate_graph`).
+
+    ``p_add`` (the paper's) adds each absent pair: edges grow with ``nodes^2``. ``degree`` instead
+    keeps a mean out-degree per node (``O(nodes * degree)``: a fixed number of uniformly drawn
+    absent pairs; the paper's world has about 20), and when set ``p_add`` is not used.
+    """
+
+    _OMIT_UNSET = ("degree",)
 
     slack: float = Field(1.0, gt=0)
     p_delete: Probability = 0.9
     p_add: Probability = 0.1
+    degree: Degree | None = Field(
+        None, description="mean out-degree to reach instead of p_add (None: p_add per pair)"
+    )
     sites: int | None = Field(None, ge=0, description="victim sites; default max(2, n // 20)")
     reconnect: bool = True
 
@@ -118,13 +151,17 @@ class DamageEvent(_Model):
 
     Episodes are counted from 1: ``after_episode = 25`` applies once 25 episodes are complete,
     ``every = 10`` after episodes 10, 20, ... (the original applied it on the last tick of those
-    episodes).
+    episodes). New edges: ``p_add`` per absent pair (the paper's), or ``add_degree`` new edges
+    per node on average (``O(nodes * add_degree)``, for large worlds); give one of them.
     """
+
+    _OMIT_UNSET = ("p_add", "add_degree")
 
     after_episode: int | None = Field(None, ge=0, description="0: before the first episode")
     every: int | None = Field(None, ge=1)
     p_delete: Probability
-    p_add: Probability
+    p_add: Probability | None = None
+    add_degree: Degree | None = Field(None, description="instead of p_add: new edges per node")
     cost_noise: float = Field(0.0, ge=0)
     noise_mode: NoiseModeField = "absolute"
     reconnect: bool = True
@@ -133,6 +170,10 @@ class DamageEvent(_Model):
     def _one_trigger(self) -> DamageEvent:
         if (self.after_episode is None) == (self.every is None):
             raise ValueError("give exactly one of after_episode and every")
+        if self.p_add is None and self.add_degree is None:
+            raise ValueError("p_add: required")
+        if self.p_add is not None and self.add_degree is not None:
+            raise ValueError("give only one of p_add and add_degree")
         return self
 
     def applies_after(self, completed: int) -> bool:
@@ -147,18 +188,28 @@ class DamageEvent(_Model):
             graph,
             rng,
             self.p_delete,
-            self.p_add,
+            0.0 if self.p_add is None else self.p_add,
             self.cost_noise,
             reconnect=self.reconnect,
             noise_mode=self.noise_mode,
+            add_degree=self.add_degree,
         )
 
 
 class TeacherMapParams(_Model):
-    """How the learning teachers' map differs from the real graph."""
+    """How the learning teachers' map differs from the real graph.
+
+    Phantom edges: ``extra`` per absent pair (the paper's: about 9 per node at 200 nodes, 500 at
+    10,000), or ``extra_degree`` per node (when set, ``extra`` is not used).
+    """
+
+    _OMIT_UNSET = ("extra_degree",)
 
     missing: Probability = 0.10
     extra: Probability = 0.05
+    extra_degree: Degree | None = Field(
+        None, description="phantom edges per node instead of extra (None: extra per pair)"
+    )
     cost_noise: float | None = Field(None, ge=0, description="None: diameter / 50")
     noise_mode: NoiseModeField = "absolute"
     reconnect: bool = False
@@ -173,6 +224,7 @@ class TeacherMapParams(_Model):
             self.cost_noise,
             reconnect=self.reconnect,
             noise_mode=self.noise_mode,
+            extra_degree=self.extra_degree,
         )
 
 
@@ -182,7 +234,10 @@ class Scenario(_Model):
     name: str = Field(min_length=1)
     description: str = ""
     nodes: int = Field(
-        200, ge=2, le=MAX_NODES, description="the generator draws a uniform per node pair (n^2)"
+        200,
+        ge=2,
+        le=MAX_NODES,
+        description="without graph.degree the generator draws a uniform per node pair (n^2)",
     )
     size: int = Field(500, gt=0, le=2**31)
     robots: int = Field(50, gt=0, le=MAX_ROBOTS)
@@ -246,6 +301,7 @@ class Scenario(_Model):
             p_add=g.p_add,
             n_sites=g.sites,
             reconnect=g.reconnect,
+            degree=g.degree,
         )
 
     def to_dict(self) -> dict[str, Any]:

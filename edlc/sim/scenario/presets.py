@@ -8,6 +8,10 @@ Presets (values of the original experiment, design §5; ``small`` is a quick tes
 * ``paper-gradual``: after every 10th episode, p_delete 0.15, p_add 0.025, noise N(0, 0.25),
   reconnect.
 * ``small``: 30 nodes, 5 robots, 10 episodes x 50 ticks, no damage.
+* ``large``: the scale benchmark: 10,000 robots on 10,000 nodes, 500 victim sites, 10 episodes x
+  250 ticks, no damage. The paper's density per node instead of per pair (``graph.degree = 20``:
+  200,000 directed edges, not ~10M; ``teacher_map.extra_degree = 9``: the paper's 5% phantom
+  pairs at 200 nodes, ~9 per node).
 """
 
 from __future__ import annotations
@@ -54,6 +58,16 @@ PRESETS: dict[str, dict[str, Any]] = {
         "robots": 5,
         "episodes": 10,
         "ticks": 50,
+    },
+    "large": {
+        "name": "large",
+        "description": "Scale benchmark: 10,000 nodes at 20 edges per node, 10,000 robots.",
+        "nodes": 10_000,
+        "robots": 10_000,
+        "episodes": 10,
+        "ticks": 250,
+        "graph": {"degree": 20.0, "sites": 500},
+        "teacher_map": {"extra_degree": 9.0},
     },
 }
 """Raw preset data (defaults of :class:`~edlc.sim.scenario.model.Scenario` fill the rest)."""

@@ -77,12 +77,10 @@ def can_snapshot(sim: Simulation) -> bool:
     Its engines keep no state between ticks there (no node stays RUNNING), whichever engine
     ticks it, so the snapshot (and the file) does not depend on the engine.
     """
-    from edlc.sim.rescue.compiled import compiled_support
+    from edlc.sim.rescue.compiled import rescue_design
 
-    tree = sim.config.tree
-    return all(swarm.world is sim.world for swarm in sim.swarms) and (
-        compiled_support(tree.root, world_kind="graph", trace=False) is None
-    )
+    tree = sim.config.tree  # (not the RL(Q) design: its Q-values are not in a snapshot)
+    return all(swarm.world is sim.world for swarm in sim.swarms) and tree.root == rescue_design()
 
 
 def _rng_state(rng: np.random.Generator) -> dict[str, Any]:

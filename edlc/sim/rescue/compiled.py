@@ -64,9 +64,16 @@ def compiled_support(
         trace: Whether the run records every node visit (``/xbt/trace``).
         design_name: The design's name, for the message (default: the root's name).
     """
-    if tree != rescue_design():
+    from edlc.sim.rescue.compiled_q import rescue_q_design
+
+    if tree == rescue_q_design():  # the RL(Q) design: the graph world only
+        if world_kind != "graph":
+            return (
+                f"the compiled RL(Q) engine runs the graph world only, not the {world_kind} world"
+            )
+    elif tree != rescue_design():
         name = design_name or tree.name or "root"
-        return f"the compiled engine runs the bundled rescue design only, not {name!r}"
+        return f"the compiled engine runs the bundled rescue designs only, not {name!r}"
     if world_kind not in ("graph", "physics"):
         return f"the compiled engine runs the graph and physics worlds, not the {world_kind} world"
     if trace:
@@ -192,6 +199,10 @@ def rescue_engine(
             tree, world_kind=world_kind, trace=tracer is not None, design_name=design_name
         )
         if why is None and (mode == "compiled" or JIT):
+            from edlc.sim.rescue.compiled_q import CompiledRescueQ, rescue_q_design
+
+            if tree == rescue_q_design():
+                return CompiledRescueQ(tree, n_agents, rng)
             if world_kind == "physics":  # (the physics world's go: moves over several ticks)
                 from edlc.sim.rescue.compiled_physics import CompiledPhysicsRescue
 

@@ -58,9 +58,10 @@ def _play(engine: str, **over):
     return sim
 
 
-def test_batched_and_reference_engines_agree():
-    a, b = _play("batched", robots=5), _play("reference", robots=5)
-    assert a.swarms[0].ticker.mode == "batched" and b.swarms[0].ticker.mode == "reference"
+@pytest.mark.parametrize("other", ["reference", "compiled"])
+def test_the_engines_agree(other: str):
+    a, b = _play("batched", robots=5), _play(other, robots=5)
+    assert a.swarms[0].ticker.mode == "batched" and b.swarms[0].ticker.mode == other
     assert [e.reward for e in a.episodes] == [e.reward for e in b.episodes]
     wa, wb = a.worlds[0], b.worlds[0]
     assert np.array_equal(wa.pos, wb.pos) and (wa.moves, wa.failures) == (wb.moves, wb.failures)

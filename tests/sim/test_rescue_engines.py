@@ -220,7 +220,7 @@ def test_auto_picks_the_compiled_engine_where_it_applies() -> None:
     ("overrides", "trace", "message"),
     [
         ({"students.controller": "q"}, False, "bundled rescue design only, not 'rescue-q"),
-        ({"world": "physics"}, False, "graph world only, not the physics world"),
+        ({"world": "physics"}, True, "does not record /xbt/trace"),
         ({}, True, "does not record /xbt/trace"),
     ],
 )

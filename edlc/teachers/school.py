@@ -49,17 +49,16 @@ new plan is published at once and taken at the students' next home visits.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from edlc import portable_math
 from edlc.sim.rescue.arrays import GROUPS
 from edlc.teachers.channel import Channel
 from edlc.teachers.messages import MessageKind, MessageLog
 from edlc.teachers.plan import Plan
+from edlc.teachers.school_kernels import choose_offers, deliver, note_reports, pick_teacher
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.graph import NavGraph
@@ -82,12 +81,22 @@ class PlanBook:
         self.plans: list[Plan] = []
         self._stack: np.ndarray | None = None
         self._costs: np.ndarray | None = None
+        self._promises: np.ndarray | None = None
 
     def add(self, plan: Plan) -> int:
         """Store a plan; return its slot."""
         self.plans.append(plan)
-        self._stack = self._costs = None
+        self._stack = self._costs = self._promises = None
         return len(self.plans) - 1
+
+    @property
+    def promises(self) -> np.ndarray:
+        """``(P, 2)`` each slot's expected (reward, damage) per delivery."""
+        if self._promises is None:
+            self._promises = np.array(
+                [(p.expected_reward, p.expected_damage) for p in self.plans], np.float64
+            ).reshape(-1, 2)
+        return self._promises
 
     @property
     def tables(self) -> np.ndarray:
@@ -112,7 +121,7 @@ class PlanBook:
         remap = np.full(len(self.plans) + 1, -1, np.int32)
         remap[:-1][used] = np.arange(int(used.sum()), dtype=np.int32)
         self.plans = [p for p, u in zip(self.plans, used, strict=True) if u]
-        self._stack = self._costs = None
+        self._stack = self._costs = self._promises = None
         return remap
 
 
@@ -174,6 +183,18 @@ class School:
         self.handed: list[tuple[int, Any]] = []  # (teacher, Samples) handed in this tick
         self._rng = rng
         self._u = np.zeros((1 + GROUPS, n_students))  # [0]: accept, [1:]: choice per group
+        # Kernel outputs: offers (robot, teacher, groups bit mask, accepted), observations.
+        self._where = np.full(n_students, -1, np.int64)  # scratch of note_reports
+        room = n_students * max(GROUPS, n_t)
+        self._offers = (np.zeros(room, np.int64), np.zeros(room, np.int64))
+        self._offer_groups = np.zeros(room, np.int64)
+        self._offer_accepted = np.zeros(room, np.bool_)
+        self._obs = (
+            np.zeros(room, np.int64),
+            np.zeros(room, np.int64),
+            np.zeros(room, np.float64),
+            np.zeros(room, np.int64),
+        )
         self.tick = 0
         for t, teacher in enumerate(self.teachers):
             self.current[t] = self.book.add(teacher.plan())
@@ -276,72 +297,84 @@ class School:
             arrays: The swarm's arrays (``plan`` and ``teacher`` are updated).
             graph: The true graph (the channel's repair of a partial table uses it).
         """
-        counts: dict[tuple[int, int], int] = {}
-        if len(samples):
-            self._note_followed(arrays, samples.robot, owner)
-            for t, teacher in enumerate(self.teachers):
-                mine = np.ones(len(samples), bool) if self.report_all else owner == t
-                if mine.any():
-                    batch = samples if mine.all() else samples.select(mine)
-                    teacher.learn(batch)
-                    self.handed.append((t, batch))
-                    for r, c in zip(
-                        *np.unique(samples.robot[mine], return_counts=True), strict=True
-                    ):
-                        counts[(int(r), t)] = int(c)
-        for r in robots.tolist():
-            for t in range(len(self.teachers)):
-                if counts.get((r, t)):
-                    self.messages.add(MessageKind.REPORT, r, t, samples=counts[(r, t)])
-            self._choose_and_offer(arrays, graph, r)
+        robots = np.asarray(robots, np.int64)
+        reports = self._hand_in(robots, samples, owner, arrays) if len(samples) else None
+        offer_robot, offer_teacher = self._offers
+        n = choose_offers(
+            robots, self._u, self.trust, self._rates(), self.source, self.current,
+            arrays.teacher, self.crossover, offer_robot, offer_teacher, self._offer_groups,
+            self._offer_accepted,
+        )  # fmt: skip
+        offers = zip(
+            offer_robot[:n].tolist(),
+            offer_teacher[:n].tolist(),
+            self._offer_groups[:n].tolist(),
+            self._offer_accepted[:n].tolist(),
+            strict=True,
+        )
+        pending = next(offers, None)
+        for i, r in enumerate(robots.tolist()):
+            if reports is not None:
+                for t in np.flatnonzero(reports[i]).tolist():
+                    self.messages.add(MessageKind.REPORT, r, t, samples=int(reports[i, t]))
+            while pending is not None and pending[0] == r:
+                _, t, mask, accepted = pending
+                groups = [g for g in range(GROUPS) if mask >> g & 1]
+                self._offer(arrays, graph, r, t, groups, accepted)
+                pending = next(offers, None)
 
-    def _note_followed(self, arrays: SwarmArrays, robot: np.ndarray, owner: np.ndarray) -> None:
-        """Remember whose decisions the samples followed, with that teacher's promises.
+    def _hand_in(
+        self, robots: np.ndarray, samples: Samples, owner: np.ndarray, arrays: SwarmArrays
+    ) -> np.ndarray:
+        """Hand the samples to their teachers; ``(len(robots), T)`` how many each robot reported.
 
-        Called before the students take new plans: the trust update at a delivery (which comes
-        after the visit of the same tick) must judge the plans the trip was made with.
+        First note whose decisions they followed, with that teacher's promises: the trust update
+        at a delivery (after the visit of the same tick) must judge the plans the trip was made
+        with, not those the student takes now.
         """
-        for r, t in sorted(set(zip(robot.tolist(), owner.tolist(), strict=True))):
-            if t < 0:
+        n_t = len(self.teachers)
+        reports = np.zeros((robots.size, n_t), np.int64)
+        note_reports(
+            robots, samples.robot, np.asarray(owner, np.int32), arrays.teacher, arrays.plan,
+            self.book.promises, self.used, self.promised, self.report_all, self._where, reports,
+        )  # fmt: skip
+        for t, teacher in enumerate(self.teachers):
+            mine = None if self.report_all else owner == t
+            if mine is None or mine.all():
+                batch = samples
+            elif mine.any():
+                batch = samples.select(mine)
+            else:
                 continue
-            row = arrays.teacher[r].tolist()
-            if t in row:  # the first group that follows t
-                plan = self.book.plans[int(arrays.plan[r, row.index(t)])]
-                self.used[r, t] = True
-                self.promised[r, t] = (plan.expected_reward, plan.expected_damage)
+            teacher.learn(batch)
+            self.handed.append((t, batch))
+        return reports
 
-    def _pick(self, r: int, u: float) -> int:
+    def pick(self, robot: int, u: float) -> int:
+        """The teacher a student picks with draw ``u`` (probability: ``trust * rate`` / sum)."""
+        return int(pick_teacher(self.trust[robot], self._rates(), float(u)))
+
+    def _rates(self) -> np.ndarray:
+        """Each teacher's advertised reward per tick now, floored (the weights of the choice)."""
         if len(self.teachers) == 1:
-            return 0
+            return np.ones(1)
         rates = [teacher.advertise().rate for teacher in self.teachers]
-        weights = self.trust[r] * np.maximum(rates, _MIN_RATE)
-        cdf = np.cumsum(weights)
-        return int(min(np.searchsorted(cdf, u * cdf[-1], side="right"), len(cdf) - 1))
-
-    def _choose_and_offer(self, arrays: SwarmArrays, graph: NavGraph, r: int) -> None:
-        groups = range(GROUPS)
-        if self.crossover:
-            picks = {g: self._pick(r, float(self._u[1 + g, r])) for g in groups}
-        else:
-            t = self._pick(r, float(self._u[1, r]))
-            picks = dict.fromkeys(groups, t)
-        by_teacher: dict[int, list[int]] = {}
-        for g, t in picks.items():
-            if self.source[r, g] != self.current[t] or arrays.teacher[r, g] != t:
-                by_teacher.setdefault(t, []).append(g)
-        for t, wanted in by_teacher.items():
-            self._offer(arrays, graph, r, t, wanted)
+        return np.maximum(np.array(rates, np.float64), _MIN_RATE)
 
     def _offer(
-        self, arrays: SwarmArrays, graph: NavGraph, r: int, t: int, groups: list[int]
+        self,
+        arrays: SwarmArrays,
+        graph: NavGraph,
+        r: int,
+        t: int,
+        groups: list[int],
+        accepted: bool,
     ) -> None:
         slot = int(self.current[t])
         plan = self.book.plans[slot]
         node = ",".join(self.group_nodes[g] for g in groups)
         self.offered[t] += 1
         self.messages.add(MessageKind.PLAN_REQUEST, r, t, node=node)
-        single = len(self.teachers) == 1
-        accepted = single or bool(self._u[0, r] < min(1.0, self.trust[r, t]))
         rows = np.concatenate([_group_rows(g, plan.next_hop.shape[0]) for g in groups])
         entries, corrupted, dropped = rows.size * plan.next_hop.shape[1], 0, 0
         new_slot = slot
@@ -375,36 +408,18 @@ class School:
 
     def delivered(self, robots: np.ndarray, arrays: SwarmArrays) -> None:
         """Deliveries at home: update trust in the teachers the students followed, reset tallies."""
+        if robots.size == 0:
+            return
         lo, hi = TRUST_RANGE
-        for r in robots.tolist():  # plain floats: a handful of robots, a handful of teachers
-            reward, damage = float(arrays.delivered[r]), float(arrays.damage[r])
-            ticks = self.tick - int(self.last_delivery[r])
-            self.last_delivery[r] = self.tick
-            trust = self.trust[r].tolist()
-            baseline = float(self.baseline[r])
-            for t, used in enumerate(self.used[r].tolist()):
-                if not used:
-                    continue
-                self._observed.append((r, t, damage, ticks))
-                expected_reward, expected_damage = self.promised[r, t].tolist()
-                promised = expected_reward + expected_damage
-                factor = (reward + 1) / (promised + 1) * (expected_damage + 1) / (damage + 1)
-                if not (math.isfinite(factor) and factor > 0):
-                    continue
-                log_factor = portable_math.log(factor)
-                if math.isnan(baseline):
-                    baseline = log_factor
-                relative = log_factor - baseline
-                baseline += BASELINE_RATE * (log_factor - baseline)
-                trust[t] = min(hi, max(lo, trust[t] * portable_math.exp(relative)))
-            self.baseline[r] = baseline
-            self.used[r] = False
-            top = max(trust)
-            if top > 0:
-                trust = [max(v / top, lo) for v in trust]
-            self.trust[r] = trust
-            arrays.delivered[r] = 0.0
-            arrays.damage[r] = 0.0
+        n = deliver(
+            np.asarray(robots, np.int64), arrays.delivered, arrays.damage, self.tick,
+            self.last_delivery, self.trust, self.baseline, self.used, self.promised, lo, hi,
+            BASELINE_RATE, *self._obs,
+        )  # fmt: skip
+        if n:
+            self._observed.extend(
+                zip(*(column[:n].tolist() for column in self._obs), strict=True)  # type: ignore[arg-type]
+            )
 
     def mean_trust(self) -> np.ndarray:
         """Mean trust of the students in each teacher."""

@@ -102,7 +102,7 @@ def test_pick_is_the_inverse_cdf_of_the_weights(trust, u):
     sch.trust[0] = trust
     w = np.array(trust) * rates(sch)
     cdf = np.cumsum(w)
-    t = sch._pick(0, u)
+    t = sch.pick(0, u)
     assert 0 <= t < len(trust)
     lo = cdf[t - 1] if t else 0.0
     assert lo <= u * cdf[-1] <= cdf[t] * (1 + 1e-12)
@@ -113,7 +113,7 @@ def test_a_grid_of_draws_gives_the_weights_exactly():
     sch.trust[0] = [0.7, 0.1, 1.0, 900.0]
     w = sch.trust[0] * rates(sch)  # the lost one weighs 900 * 1e-6
     m = 20_000
-    picks = np.array([sch._pick(0, (i + 0.5) / m) for i in range(m)])
+    picks = np.array([sch.pick(0, (i + 0.5) / m) for i in range(m)])
     freq = np.bincount(picks, minlength=4) / m
     np.testing.assert_allclose(freq, w / w.sum(), atol=2 / m)
 

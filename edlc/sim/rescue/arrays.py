@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from edlc._jit import njit
 from edlc.sim.rescue.samples import Samples
 
 __all__ = [
@@ -195,20 +196,14 @@ class SampleBuffer:
 
         Samples are ordered by robot, then by time.
         """
-        counts = self.count[robots]
-        rows = np.repeat(robots, counts)  # only the filled slots are gathered, not whole rows
-        starts = np.cumsum(counts) - counts
-        cols = np.arange(rows.size) - np.repeat(starts, counts)
-        out = Samples(
-            src=self.src[rows, cols],
-            dst=self.dst[rows, cols],
-            cost=self.cost[rows, cols],
-            failed=self.failed[rows, cols],
-            robot=rows.astype(np.int32),
-            tick=self.tick[rows, cols],
-        )
-        teacher = self.teacher[rows, cols]
-        self.count[robots] = 0
+        robots = np.asarray(robots, np.int64)
+        total = int(self.count[robots].sum())
+        out = Samples.allocate(total)
+        teacher = np.empty(total, np.int32)
+        _take_rows(
+            robots, self.count, self.tick, self.src, self.dst, self.cost, self.failed,
+            self.teacher, out.tick, out.src, out.dst, out.cost, out.failed, out.robot, teacher,
+        )  # fmt: skip
         return out, teacher
 
     def pending(self) -> int:
@@ -261,3 +256,23 @@ class TickEvents:
             np.concatenate(self._kinds)[order],
             np.concatenate(self._values)[order],
         )
+
+
+@njit
+def _take_rows(
+    robots, count, tick, src, dst, cost, failed, teacher,
+    o_tick, o_src, o_dst, o_cost, o_failed, o_robot, o_teacher,
+):  # fmt: skip
+    """Copy the filled slots of ``robots``, robot by robot, and empty their buffers."""
+    n = 0
+    for r in robots:
+        for j in range(count[r]):
+            o_tick[n] = tick[r, j]
+            o_src[n] = src[r, j]
+            o_dst[n] = dst[r, j]
+            o_cost[n] = cost[r, j]
+            o_failed[n] = failed[r, j]
+            o_robot[n] = r
+            o_teacher[n] = teacher[r, j]
+            n += 1
+        count[r] = 0

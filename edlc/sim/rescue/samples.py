@@ -85,6 +85,14 @@ class Samples:
         return cls(*(np.array(a) for a in arrays))
 
     @classmethod
+    def allocate(cls, n: int) -> Samples:
+        """A batch of ``n`` uninitialised rows, to be filled in place (by the sample buffer)."""
+        batch = object.__new__(cls)
+        for name, dtype in _FIELDS:
+            object.__setattr__(batch, name, np.empty(n, dtype))
+        return batch
+
+    @classmethod
     def empty(cls) -> Samples:
         """A batch with no rows."""
         return cls(*(np.zeros(0, dtype) for _, dtype in _FIELDS))

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from hypothesis import strategies as st
 
-from edlc.experiment.config import DEFAULT_DESIGN, decision_node_ids
+from edlc.experiment.config import DEFAULT_DESIGN, DEFAULT_Q_DESIGN, decision_node_ids
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue import RescueSwarm, leaf_registry
 from edlc.sim.rescue.compiled import rescue_engine
@@ -23,6 +23,7 @@ from edlc.teachers.school import School
 from edlc.xbt.io import load
 
 DESIGN = load(DEFAULT_DESIGN)
+Q_DESIGN = load(DEFAULT_Q_DESIGN)  # the RL(Q) design: the same decision node ids
 DECISIONS = tuple(decision_node_ids(DESIGN))
 ENGINES = ("compiled", "batched", "reference")
 
@@ -86,7 +87,7 @@ class Step:
 
 
 class Rig:
-    """One swarm on ``graph`` with one teacher, ticked through the rescue XBT."""
+    """One swarm on ``graph`` with one teacher, ticked through the rescue XBT (or ``design``)."""
 
     def __init__(
         self,
@@ -96,6 +97,7 @@ class Rig:
         graph: NavGraph | None = None,
         teacher=None,
         seed: int = 0,
+        design=None,
         **swarm_options,
     ) -> None:
         self.graph = graph if graph is not None else tiny_graph()
@@ -111,9 +113,9 @@ class Rig:
         self.swarm = RescueSwarm(
             self.world, n_robots, self.school, np.random.default_rng(seeds[1]), **swarm_options
         )
-        self.ticker = rescue_engine(
-            DESIGN.root, leaf_registry(), n_robots, np.random.default_rng(seeds[2]), mode=engine
-        )
+        tree = (design if design is not None else DESIGN).root
+        self.xbt_rng = np.random.default_rng(seeds[2])  # the XBT's own draws (RL(Q) exploration)
+        self.ticker = rescue_engine(tree, leaf_registry(), n_robots, self.xbt_rng, mode=engine)
         assert self.ticker.mode == engine
         self.tick = 0
         self.episode = 0

@@ -213,13 +213,17 @@ def test_auto_picks_the_compiled_engine_where_it_applies() -> None:
     traced = build_parts(RunConfig(scenario=sc, trace_xbt=True)).swarms[0].ticker
     assert traced.mode == "reference"  # 3 robots: the per-agent loop
     q = load_scenario("small", {"robots": 40, "students.controller": "q"})
-    assert build_parts(RunConfig(scenario=q)).swarms[0].ticker.mode == "batched"
+    assert build_parts(RunConfig(scenario=q)).swarms[0].ticker.mode == "compiled"  # (RL(Q) too)
 
 
 @pytest.mark.parametrize(
     ("overrides", "trace", "message"),
     [
-        ({"students.controller": "q"}, False, "bundled rescue design only, not 'rescue-q"),
+        (
+            {"students.controller": "q", "world": "physics"},
+            False,
+            "RL\\(Q\\) engine runs the graph",
+        ),
         ({"world": "physics"}, True, "does not record /xbt/trace"),
         ({}, True, "does not record /xbt/trace"),
     ],

@@ -418,7 +418,7 @@ class School:
         )  # fmt: skip
         if n:
             self._observed.extend(
-                zip(*(column[:n].tolist() for column in self._obs), strict=True)  # type: ignore[arg-type]
+                zip(*(column[:n].tolist() for column in self._obs), strict=True)
             )
 
     def mean_trust(self) -> np.ndarray:

@@ -22,16 +22,21 @@ from edlc.record.errors import InvalidRecordError
 __all__ = ["TopicWriters", "WriterBase"]
 
 _ENC = {cls: MessageEncoder(cls.DESCRIPTOR) for cls in (*S.OWN_SCHEMAS.values(), S.TeacherMessage)}
-_STATE = _ENC[S.SwarmState]
-_REWARDS = _ENC[S.RewardEvents]
+_STATE = _ENC[S.SwarmState].positional(
+    "tick", "episode", "swarm", "node", "target", "carrying", "teacher", "reward", "activity",
+    "x", "y", "heading",
+)  # fmt: skip
+_REWARDS = _ENC[S.RewardEvents].positional("tick", "episode", "swarm", "robot", "kind", "value")
 _LEVELS = {level.name.lower(): int(level) for level in S.LogLevel}
 _LEVELS["warn"] = int(S.LogLevel.WARNING)
 
 
 def _same_length(names: Sequence[str], arrays: Sequence[Any]) -> int:
+    """The length of the first array; raises unless every other (not ``None``) has it too."""
     n = len(arrays[0])
-    for name, arr in zip(names, arrays, strict=True):
+    for arr in arrays:
         if arr is not None and len(arr) != n:
+            name = names[[a is arr for a in arrays].index(True)]
             raise InvalidRecordError(f"{name} has {len(arr)} elements, {names[0]} has {n}")
     return n
 
@@ -197,21 +202,8 @@ class TopicWriters(WriterBase):
             ("node", "target", "carrying", "teacher", "reward", "activity", "x", "y", "heading"),
             (node, target, carrying, teacher, reward, activity, x, y, heading),
         )
-        data = _STATE.encode(
-            {
-                "tick": tick,
-                "episode": episode,
-                "swarm": swarm,
-                "node": node,
-                "target": target,
-                "carrying": carrying,
-                "teacher": teacher,
-                "reward": reward,
-                "activity": activity,
-                "x": x,
-                "y": y,
-                "heading": heading,
-            }
+        data = _STATE(
+            tick, episode, swarm, node, target, carrying, teacher, reward, activity, x, y, heading
         )
         self._emit(topic, S.SwarmState, tick, data, episode)
 
@@ -268,16 +260,8 @@ class TopicWriters(WriterBase):
         """
         if _same_length(("robot", "kind", "value"), (robot, kind, value)) == 0:
             return False
-        data = _REWARDS.encode(
-            {
-                "tick": tick,
-                "episode": episode,
-                "swarm": swarm,
-                "robot": robot,
-                "kind": _codes(kind, S.RewardKind, "reward kind"),
-                "value": value,
-            }
-        )
+        codes = _codes(kind, S.RewardKind, "reward kind")
+        data = _REWARDS(tick, episode, swarm, robot, codes, value)
         self._emit(topic, S.RewardEvents, tick, data, episode)
         return True
 

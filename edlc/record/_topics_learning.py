@@ -18,7 +18,18 @@ from edlc.record.errors import InvalidRecordError
 __all__ = ["LearningWriters"]
 
 _TRACE = _ENC[S.XbtTrace]
-_ITEM = _ENC[S.TeacherMessage]
+_ITEM = _ENC[S.TeacherMessage].positional(
+    "kind", "sender", "receiver", "entries", "corrupted", "dropped", "expected_reward", "epsilon",
+    "samples", "accepted", "node",
+)  # fmt: skip
+_MESSAGES = _ENC[S.TeacherMessages].positional("tick", "episode", "swarm", "messages")
+_SAMPLES = _ENC[S.SampleBatch].positional(
+    "tick", "episode", "swarm", "teacher", "robot", "sample_tick", "src", "dst", "cost", "failed"
+)
+_MESSAGE_COLUMNS = (
+    "kind", "sender", "receiver", "entries", "corrupted", "dropped", "expected_reward", "epsilon",
+    "samples", "accepted", "node",
+)  # fmt: skip
 
 
 class LearningWriters(WriterBase):
@@ -68,34 +79,23 @@ class LearningWriters(WriterBase):
         Returns:
             Whether a message was written.
         """
-        columns = {
-            "kind": kind,
-            "sender": sender,
-            "receiver": receiver,
-            "entries": entries,
-            "corrupted": corrupted,
-            "dropped": dropped,
-            "expected_reward": expected_reward,
-            "epsilon": epsilon,
-            "samples": samples,
-            "accepted": accepted,
-            "node": [""] * len(sender) if node is None else node,
-        }
-        if _same_length(tuple(columns), tuple(columns.values())) == 0:
+        nodes = [""] * len(sender) if node is None else node
+        numbers = (entries, corrupted, dropped, expected_reward, epsilon, samples)
+        columns = (kind, sender, receiver, *numbers, accepted, nodes)
+        if _same_length(_MESSAGE_COLUMNS, columns) == 0:
             return False
-        columns["kind"] = _codes(kind, S.MessageKind, "message kind")
-        lists = {
-            k: np.asarray(v).tolist() if k not in ("sender", "receiver", "node") else list(v)
-            for k, v in columns.items()
-        }
-        items = [
-            _ITEM.encode(dict(zip(lists, row, strict=True)))
-            for row in zip(*lists.values(), strict=True)
-        ]
-        data = _ENC[S.TeacherMessages].encode(
-            {"tick": tick, "episode": episode, "swarm": swarm, "messages": items}
+        codes = _codes(kind, S.MessageKind, "message kind").tolist()
+        rows = zip(
+            codes,
+            sender,
+            receiver,
+            *(np.asarray(c).tolist() for c in numbers),
+            np.asarray(accepted).tolist(),
+            nodes,
+            strict=True,
         )
-        self._emit(topic, S.TeacherMessages, tick, data, episode)
+        items = [_ITEM(*row) for row in rows]
+        self._emit(topic, S.TeacherMessages, tick, _MESSAGES(tick, episode, swarm, items), episode)
         return True
 
     def episode_summary(
@@ -191,20 +191,7 @@ class LearningWriters(WriterBase):
         """
         if len(np.asarray(src)) == 0:
             return False
-        data = _ENC[S.SampleBatch].encode(
-            {
-                "tick": tick,
-                "episode": episode,
-                "swarm": swarm,
-                "teacher": teacher,
-                "robot": robot,
-                "sample_tick": sample_tick,
-                "src": src,
-                "dst": dst,
-                "cost": cost,
-                "failed": failed,
-            }
-        )
+        data = _SAMPLES(tick, episode, swarm, teacher, robot, sample_tick, src, dst, cost, failed)
         self._emit(topic, S.SampleBatch, tick, data, episode)
         return True
 

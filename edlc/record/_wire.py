@@ -10,6 +10,12 @@ generated class (checked by the tests), so every protobuf decoder reads them.
 Supported fields: scalar integers, bools and enums (varint), ``double``/``float`` scalars,
 strings and bytes, repeated fixed-width numbers, repeated bools and enums (values 0..127), repeated
 strings, and sub-messages given as already-encoded bytes.
+
+Every field's encoder is a closure made once per message type; an array already of the field's
+type is written with one ``tobytes()``, a string's encoding is remembered (the recorded strings come
+from small sets: robot and teacher addresses, node ids). For the per-tick topics,
+:meth:`MessageEncoder.positional` gives an encoder of fixed fields from positional values, without
+building a dict per message.
 """
 
 from __future__ import annotations
@@ -95,19 +101,32 @@ def _float_field(tag: bytes, fmt: str) -> Encoder:
     return enc
 
 
-def _delimited(tag: bytes) -> Encoder:
-    def enc(parts: list[bytes], raw: bytes) -> None:
-        if raw:
-            parts += (tag, encode_varint(len(raw)), raw)
+_STRING_CACHE_SIZE = 4096
+"""Distinct short strings remembered per string field (the cache is emptied when it is full)."""
 
-    return enc
+
+def _string_bytes(tag: bytes, value: Any) -> bytes:
+    """The whole field (tag, length, UTF-8); empty for an empty string (proto3: not written)."""
+    raw = value.encode() if isinstance(value, str) else bytes(value)
+    return tag + encode_varint(len(raw)) + raw if raw else b""
 
 
 def _string_field(tag: bytes) -> Encoder:
-    put = _delimited(tag)
+    cache: dict[str, bytes] = {}
+
+    def cached(value: str) -> bytes:
+        field = cache.get(value)
+        if field is None:
+            if len(cache) >= _STRING_CACHE_SIZE:
+                cache.clear()
+            field = cache[value] = _string_bytes(tag, value)
+        return field
 
     def enc(parts: list[bytes], value: Any) -> None:
-        put(parts, value.encode() if isinstance(value, str) else bytes(value))
+        short = type(value) is str and len(value) <= 64
+        field = cached(value) if short else _string_bytes(tag, value)
+        if field:
+            parts.append(field)
 
     return enc
 
@@ -122,34 +141,44 @@ def _message_field(tag: bytes) -> Encoder:
 
 
 def _packed_fixed(tag: bytes, dtype: np.dtype) -> Encoder:
-    put = _delimited(tag)
+    """A packed array of ``dtype`` (also used for bools: ``dtype`` bool, one byte each)."""
 
     def enc(parts: list[bytes], value: Any) -> None:
-        put(parts, np.ascontiguousarray(value, dtype=dtype).tobytes())
+        if type(value) is np.ndarray and value.dtype == dtype:
+            raw = value.tobytes()  # any layout: the elements in order
+        else:
+            raw = np.ascontiguousarray(value, dtype=dtype).tobytes()
+        if raw:
+            parts += (tag, encode_varint(len(raw)), raw)
 
     return enc
 
 
 def _packed_bool(tag: bytes) -> Encoder:
-    put = _delimited(tag)
+    return _packed_fixed(tag, np.dtype(np.bool_))
 
-    def enc(parts: list[bytes], value: Any) -> None:
-        put(parts, np.ascontiguousarray(value, dtype=np.bool_).tobytes())
 
-    return enc
+def _small_codes(arr: np.ndarray, name: str) -> np.ndarray:
+    """The codes as bytes; raises unless every code is in 0..127 (a one-byte varint)."""
+    if arr.dtype.itemsize == 1 and arr.dtype.kind in "iub":
+        codes = arr.view(np.uint8)  # int8 negatives become 128..255: one test for both ends
+        if codes.max() <= 127:
+            return codes
+        lo, hi = arr.min(), arr.max()
+    else:
+        lo, hi = arr.min(), arr.max()
+        if lo >= 0 and hi <= 127:
+            return arr.astype(np.uint8)
+    raise InvalidRecordError(f"{name}: codes must be in 0..127, got {lo}..{hi}")
 
 
 def _packed_small_enum(tag: bytes, name: str) -> Encoder:
-    put = _delimited(tag)
-
     def enc(parts: list[bytes], value: Any) -> None:
         arr = np.asarray(value)
         if arr.size == 0:
             return
-        lo, hi = arr.min(), arr.max()
-        if lo < 0 or hi > 127:
-            raise InvalidRecordError(f"{name}: codes must be in 0..127, got {lo}..{hi}")
-        put(parts, arr.astype(np.uint8).tobytes())
+        raw = _small_codes(arr.reshape(-1), name).tobytes()
+        parts += (tag, encode_varint(len(raw)), raw)
 
     return enc
 
@@ -208,6 +237,31 @@ class MessageEncoder:
         self._encoders: tuple[tuple[str, Encoder], ...] = tuple(
             (f.name, _field_encoder(f)) for f in fields
         )
+
+    def positional(self, *names: str) -> Callable[..., bytes]:
+        """An encoder of just the fields ``names`` from positional values (``None``: not set).
+
+        The names must be in field-number order (the order of the encoding), so the result of
+        ``enc(a, b)`` is ``encode({names[0]: a, names[1]: b})``, without a dict per message.
+
+        Raises:
+            InvalidRecordError: An unknown field, or the names out of order.
+        """
+        if not self._name_set.issuperset(names):
+            raise InvalidRecordError(f"unknown fields {sorted(set(names) - self._name_set)}")
+        order = [self.names.index(n) for n in names]
+        if order != sorted(set(order)):
+            raise InvalidRecordError(f"fields {names} are not in field-number order")
+        encoders = tuple(self._encoders[i][1] for i in order)
+
+        def encode(*values: Any) -> bytes:
+            parts: list[bytes] = []
+            for enc, value in zip(encoders, values, strict=True):
+                if value is not None:
+                    enc(parts, value)
+            return b"".join(parts)
+
+        return encode
 
     def encode(self, values: Mapping[str, Any]) -> bytes:
         """Encode the message.

@@ -22,9 +22,10 @@ from types import TracebackType
 from typing import Any, BinaryIO
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from edlc.record import schemas as S
+from edlc.record._mcap import ChunkedWriter
 from edlc.record._topics import TopicWriters
 from edlc.record._topics_learning import LearningWriters
 from edlc.record.errors import InvalidRecordError, RecorderClosedError
@@ -123,7 +124,7 @@ class Recorder(TopicWriters, LearningWriters):
             self._owns_stream = True
         else:
             self.path, self._stream, self._owns_stream = None, path, False
-        self._writer = Writer(
+        self._writer = ChunkedWriter(
             self._stream, chunk_size=chunk_size, compression=_COMPRESSION[compression]
         )
         self._writer.start(profile="", library=f"edlc/{package_versions().get('edlc', '?')}")

@@ -20,6 +20,7 @@ A student choosing among teachers weighs each by ``trust * expected_reward / exp
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -77,7 +78,7 @@ class Earnings:
 
     def observe(self, damage: float, ticks: float) -> None:
         """One delivery: the student's movement cost and ticks since its previous delivery."""
-        if not (np.isfinite(damage) and np.isfinite(ticks)):
+        if not (math.isfinite(damage) and math.isfinite(ticks)):
             return
         if self.count == 0:
             self.damage, self.ticks = float(damage), float(ticks)

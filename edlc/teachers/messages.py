@@ -66,5 +66,19 @@ class MessageLog:
         self.accepted.append(accepted)
         self.node.append(node)
 
+    def extend(self, kind: int, robot: list[int], teacher: list[int], samples: list[int]) -> None:
+        """Append messages of one kind that carry only sample counts (reports)."""
+        n = len(robot)
+        self.kind.extend([kind] * n)
+        self.robot.extend(robot)
+        self.teacher.extend(teacher)
+        for column in (self.entries, self.corrupted, self.dropped):
+            column.extend([0] * n)
+        self.expected_reward.extend([0.0] * n)
+        self.epsilon.extend([0.0] * n)
+        self.samples.extend(samples)
+        self.accepted.extend([False] * n)
+        self.node.extend([""] * n)
+
     def __len__(self) -> int:
         return len(self.kind)

@@ -305,6 +305,13 @@ class School:
             arrays.teacher, self.crossover, offer_robot, offer_teacher, self._offer_groups,
             self._offer_accepted,
         )  # fmt: skip
+        if reports is not None and n == 0:  # the common case: reports only, in robot order
+            at, teacher = np.nonzero(reports)
+            self.messages.extend(
+                MessageKind.REPORT, robots[at].tolist(), teacher.tolist(),
+                reports[at, teacher].tolist(),
+            )  # fmt: skip
+            return
         offers = zip(
             offer_robot[:n].tolist(),
             offer_teacher[:n].tolist(),

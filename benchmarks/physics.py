@@ -13,7 +13,12 @@ there the contact solver (``space.step``), not the steering, sets the pace.
 For comparison the same pure-pursuit steering written as a per-body Python loop (``body.position``
 read, ``body.velocity`` set per body per step) over the same space, for a few ticks.
 
-Usage: ``.venv/bin/python benchmarks/physics.py [--quick]``; the last line is JSON.
+Last, whole ``paper-static`` runs (oracle teacher, no recording) in the physics world with each
+engine (``compiled``, ``batched``, ``reference``): the CPU seconds spent in the XBT tick (the
+engine's decisions and the ``go`` leaves) and in the physics (``after_tick``), and the whole run;
+every engine gives the same run (checked: the episode rewards agree).
+
+Usage: ``.venv/bin/python benchmarks/physics.py [--quick] [--engines-only]``; the last line is JSON.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -126,11 +133,73 @@ def per_body_loop(n: int, ticks: int, radius: float = 2.5) -> dict[str, float]:
     return {"robots": n, "body_steps_per_s": round(n * ticks * p.substeps / elapsed)}
 
 
+def engines(n: int, episodes: int, ticks: int) -> list[dict[str, float | str]]:
+    """CPU seconds of whole physics runs per engine: XBT tick, physics, total (no recording).
+
+    CPU time of this process (``time.process_time``), not wall time: the machine is shared.
+    """
+    from edlc.experiment import RunConfig
+    from edlc.experiment.loop import Simulation
+
+    sc = load_scenario(
+        "paper-static", {"world": "physics", "robots": n, "episodes": episodes, "ticks": ticks}
+    )
+    out: list[dict[str, float | str]] = []
+    rewards = []
+    for engine in ("compiled", "batched", "reference"):
+        sim = Simulation(RunConfig(scenario=sc, teachers=("oracle",), engine=engine))
+        swarm, spent = sim.swarms[0], {"xbt": 0.0, "physics": 0.0}
+        if engine == "compiled":  # compile (or load the cache) outside the timing
+            _warm_up()
+
+        ticker, world = swarm.ticker, swarm.world
+        ticker.tick = _timed(ticker.tick, spent, "xbt")  # type: ignore[method-assign]
+        world.after_tick = _timed(world.after_tick, spent, "physics")  # type: ignore[method-assign]
+        t0 = time.process_time()
+        sim.play(None, None)
+        total = time.process_time() - t0
+        rewards.append([e.reward for e in sim.episodes])
+        out.append(
+            {
+                "engine": engine,
+                "robots": n,
+                "ticks": episodes * ticks,
+                "xbt_s": round(spent["xbt"], 3),
+                "physics_s": round(spent["physics"], 3),
+                "total_s": round(total, 3),
+            }
+        )
+    assert all(r == rewards[0] for r in rewards), "the engines disagree"
+    return out
+
+
+def _timed(fn: Callable[..., Any], spent: dict[str, float], key: str) -> Callable[..., Any]:
+    """``fn``, adding the CPU seconds of each call to ``spent[key]``."""
+
+    def call(*args: Any) -> Any:
+        t0 = time.process_time()
+        try:
+            return fn(*args)
+        finally:
+            spent[key] += time.process_time() - t0
+
+    return call
+
+
+def _warm_up() -> None:
+    """One short run with the compiled engine (numba compiles or loads its cache)."""
+    from edlc.experiment import RunConfig
+    from edlc.experiment.loop import Simulation
+
+    small = load_scenario("small", {"world": "physics", "robots": 2, "episodes": 1, "ticks": 3})
+    Simulation(RunConfig(scenario=small, teachers=("oracle",), engine="compiled")).play(None, None)
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     sizes = (50, 500) if quick else (50, 500, 2000)
-    results = []
-    for n in sizes:
+    results: list[dict[str, float]] = []
+    for n in sizes if "--engines-only" not in sys.argv else ():
         ticks = max(2, (40 if quick else 200) * 50 // n)
         res = bulk(n, ticks)
         res["per_body_loop_body_steps_per_s"] = per_body_loop(n, max(1, ticks // 4))[
@@ -146,7 +215,13 @@ def main() -> None:
             f"all starting in one crowd at home {crowd['body_steps_per_s']:,}; "
             f"{res['ms_per_tick']} ms/tick"
         )
-    print(json.dumps({"benchmark": "physics", "substeps": 60, "results": results}))
+    runs = engines(50, 2 if quick else 10, 250)
+    for r in runs:
+        print(
+            f"paper-static, {r['robots']} robots, {r['ticks']} ticks, {r['engine']:>9}: "
+            f"XBT {r['xbt_s']} s, physics {r['physics_s']} s, total {r['total_s']} s"
+        )
+    print(json.dumps({"benchmark": "physics", "substeps": 60, "results": results, "runs": runs}))
 
 
 if __name__ == "__main__":

@@ -21,13 +21,12 @@ other engines.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from edlc._jit import announce_compile
+from edlc._jit import JIT, announce_compile
 from edlc.codes import RewardKind
-from edlc.sim.rescue.compiled import CompiledRescue
 from edlc.sim.rescue.physics_kernels import IDLE, max_events_per_robot, physics_rescue_tick
 from edlc.xbt.errors import XbtError
 
@@ -41,17 +40,28 @@ __all__ = ["CompiledPhysicsRescue"]
 _MOVE, _FAILURE = int(RewardKind.MOVE), int(RewardKind.FAILURE)
 
 
-class CompiledPhysicsRescue(CompiledRescue):
+class CompiledPhysicsRescue:
     """The rescue tree of a physics-world swarm as a compiled kernel (an ``Engine``).
 
     Args:
         n_agents: Swarm size.
     """
 
+    mode: ClassVar[str] = "compiled"
+    jit: ClassVar[bool] = JIT
+    """Whether the kernel is compiled (``False`` under ``EDLC_NO_JIT=1``: plain Python)."""
+
     def __init__(self, n_agents: int) -> None:
-        super().__init__(n_agents)
+        if n_agents < 1:
+            raise XbtError(f"n_agents must be >= 1, got {n_agents}")
         announce_compile(physics_rescue_tick, "the compiled engine's physics tick kernel")
-        n = n_agents
+        self.n_agents = n = n_agents
+        self._done = np.zeros(n, bool)  # the robots whose tree SUCCEEDED at home this tick
+        self._status = np.zeros(n, np.int8)
+        self._reward = np.zeros(n, np.float64)
+        self._graph: NavGraph | None = None
+        self._per_robot = 0
+        self._events = (np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64))
         self._branch = np.full(n, IDLE, np.int8)  # the root choice's RUNNING branch
         self._lists = np.zeros((n, 1), np.int64)  # the RUNNING move's candidates ...
         self._count = np.zeros(n, np.int64)  # ... how many ...

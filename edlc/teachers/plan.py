@@ -4,7 +4,8 @@ A :class:`Plan` holds, for each target (home first, then the victim sites), the 
 node (``next_hop[k, u]``, -1 if the teacher knows no path) and the teacher's path cost
 (``cost_to_target[k, u]``, ``inf`` if none), plus the teacher's epsilon and its expected reward and
 damage per delivery. :func:`compute_plan` builds one from a graph with one reverse Dijkstra per
-target (scipy), which is the teacher's "dynamic programming" step.
+target (scipy's results; :mod:`edlc.sim.shortest`), which is the teacher's "dynamic programming"
+step.
 
 Expected values (per delivery, i.e. per round trip home -> site -> home, from the teacher's model):
 ``expected_damage`` is the mean over reachable victim sites of the round-trip path cost and
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from edlc.sim.graph import NavGraph
+from edlc.sim.shortest import reverse_dijkstra
 
 __all__ = [
     "DEFAULT_MOVE_NODE",
@@ -46,8 +48,10 @@ def shortest_to_targets(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Costs and next hops from every node toward each target.
 
-    Runs scipy's Dijkstra on the transposed graph from each target: the predecessor of ``u`` in
-    the reversed graph is the successor of ``u`` on a cheapest ``u -> target`` path.
+    Runs Dijkstra on the transposed graph from each target
+    (:func:`edlc.sim.shortest.reverse_dijkstra`: scipy's results, bit for bit, from a compiled
+    kernel on large graphs): the predecessor of ``u`` in the reversed graph is the successor of
+    ``u`` on a cheapest ``u -> target`` path.
 
     Args:
         graph: The graph (costs must be >= 0).
@@ -57,16 +61,11 @@ def shortest_to_targets(
         ``(cost, next_hop)``: float64 ``(K, n)`` path costs (``inf`` unreachable) and int32
         ``(K, n)`` next hops (-1 unreachable; at the target itself the best round-trip neighbour).
     """
-    from scipy.sparse.csgraph import dijkstra
-
     targets = np.asarray(targets, dtype=np.int64).reshape(-1)
     n = graph.n_nodes
     if targets.size == 0:
         return np.zeros((0, n)), np.zeros((0, n), np.int32)
-    reverse = graph.to_scipy().T.tocsr()
-    dist, pred = dijkstra(reverse, directed=True, indices=targets, return_predecessors=True)
-    dist = np.atleast_2d(dist)
-    next_hop = np.where(np.atleast_2d(pred) < 0, -1, np.atleast_2d(pred)).astype(np.int32)
+    dist, next_hop = reverse_dijkstra(graph, targets)
     for k, t in enumerate(targets.tolist()):
         lo, hi = graph.indptr[t], graph.indptr[t + 1]
         if hi > lo:

@@ -1,0 +1,188 @@
+"""Shortest paths *to* many targets: a compiled reverse Dijkstra with scipy's exact results.
+
+:func:`reverse_dijkstra` gives, for each target ``t``, the cost of a cheapest path from every node
+to ``t`` and the node's successor on it. That is Dijkstra from ``t`` on the reversed graph; scipy's
+``dijkstra(graph.T, indices=targets, return_predecessors=True)`` computes it, one target after
+another, and this module's kernel computes the same numbers, bit for bit, with less work:
+
+* scipy (1.15 and later) keeps a lazy heap of ``(-distance, node)`` pairs in a C++
+  ``priority_queue`` (a max-heap), so nodes are settled by distance, **ties by the larger node
+  id**, and a node's predecessor is replaced only on a strictly smaller distance
+  (``dist[v] > dist[u] + cost``). All pairs in the queue are distinct, so any exact priority queue
+  with that order settles the same nodes in the same order with the same sums.
+* The kernel uses an indexed binary heap with decrease-key (one entry per node instead of one per
+  improvement), the same order and the same strict comparison, so distances and predecessors
+  are scipy's, ties included; the order of a node's edges does not matter (each neighbour is
+  offered once per settled node). ``tests/sim/test_shortest.py`` checks it against scipy.
+* Targets are independent: rows are split over up to :data:`MAX_THREADS` threads (the kernel
+  releases the GIL), which changes nothing in the results.
+
+Small problems (fewer than :data:`KERNEL_MIN_WORK` target x edge steps) and runs without numba
+(``EDLC_NO_JIT=1``) call scipy directly. Only ``+`` and comparisons touch the costs (the same bits
+on every CPU).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from edlc._jit import JIT, announce_compile, njit
+from edlc.sim.graph import NavGraph
+
+__all__ = ["KERNEL_MIN_WORK", "MAX_THREADS", "reverse_dijkstra"]
+
+KERNEL_MIN_WORK = 2_000_000
+"""Targets x edges from which the compiled kernel is used (below: scipy, no compile)."""
+
+MAX_THREADS = 4
+"""Most threads the kernel's rows are split over (at most ``os.cpu_count()``)."""
+
+_ROWS_PER_THREAD = 16  # fewer rows than this per thread: not worth a thread
+
+
+def reverse_dijkstra(
+    graph: NavGraph, targets: np.ndarray, *, use_kernel: bool | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cheapest costs to each target and the successor toward it, from every node.
+
+    Args:
+        graph: The graph (costs >= 0).
+        targets: int ``(K,)`` target node ids.
+        use_kernel: Force the compiled kernel (True) or scipy (False); ``None``: by size.
+
+    Returns:
+        ``(dist, pred)``: float64 ``(K, n)`` costs (``inf``: no path; 0 at the target) and int32
+        ``(K, n)`` successors (-1: no path, and at the target itself), as scipy computes them.
+    """
+    targets = np.asarray(targets, dtype=np.int64).reshape(-1)
+    k, n = targets.size, graph.n_nodes
+    if use_kernel is None:
+        use_kernel = k * max(graph.n_edges, 1) >= KERNEL_MIN_WORK
+    if not (use_kernel and JIT):
+        return _scipy(graph, targets)
+    indptr, tails, costs = _reversed(graph)
+    dist = np.empty((k, n), dtype=np.float64)
+    pred = np.empty((k, n), dtype=np.int32)
+    announce_compile(_dijkstra_rows, "the planner's shortest-path kernel")
+    bounds = _row_chunks(k)
+
+    def rows(a: int, b: int) -> None:
+        heap, pos = np.empty(n, np.int32), np.empty(n, np.int32)
+        _dijkstra_rows(indptr, tails, costs, targets[a:b], dist[a:b], pred[a:b], heap, pos)
+
+    if len(bounds) == 1:
+        rows(*bounds[0])
+    else:
+        with ThreadPoolExecutor(len(bounds)) as pool:
+            for done in [pool.submit(rows, a, b) for a, b in bounds]:
+                done.result()
+    return dist, pred
+
+
+def _scipy(graph: NavGraph, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dijkstra by scipy on the transposed graph (predecessors -9999 mapped to -1)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    n = graph.n_nodes
+    if targets.size == 0:
+        return np.zeros((0, n)), np.zeros((0, n), np.int32)
+    reverse = graph.to_scipy().T.tocsr()
+    dist, pred = dijkstra(reverse, directed=True, indices=targets, return_predecessors=True)
+    pred = np.atleast_2d(pred)
+    return np.atleast_2d(dist), np.where(pred < 0, -1, pred).astype(np.int32)
+
+
+def _reversed(graph: NavGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reversed graph in CSR form: for each node, the tails and costs of its in-edges."""
+    order = np.argsort(graph.indices, kind="stable")
+    counts = np.bincount(graph.indices, minlength=graph.n_nodes)
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    tails = graph.src[order].astype(np.int32)
+    return indptr, tails, np.ascontiguousarray(graph.cost[order], dtype=np.float64)
+
+
+def _row_chunks(k: int) -> list[tuple[int, int]]:
+    """Contiguous row ranges, one per thread."""
+    threads = max(1, min(MAX_THREADS, os.cpu_count() or 1, k // _ROWS_PER_THREAD))
+    cuts = [k * i // threads for i in range(threads + 1)]
+    return [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
+
+
+@njit
+def _dijkstra_rows(indptr, tails, costs, targets, dist, pred, heap, pos):
+    """Dijkstra from each of ``targets`` into the rows of ``dist`` and ``pred`` (see module doc).
+
+    ``heap`` and ``pos`` are int32 scratch arrays of ``n`` entries: a binary heap of node ids,
+    smallest ``(dist, -node)`` first, and each node's slot in it (-1: not reached, -2: settled).
+    The sift loops are written out (calls to compiled helpers cost a third more).
+    """
+    n = indptr.shape[0] - 1
+    for k in range(targets.shape[0]):
+        d = dist[k]
+        p = pred[k]
+        for u in range(n):
+            d[u] = np.inf
+            p[u] = -1
+            pos[u] = -1
+        s = targets[k]
+        d[s] = 0.0
+        heap[0] = s
+        pos[s] = 0
+        size = 1
+        while size > 0:
+            u = heap[0]  # settle the first node; move the last entry down from the root
+            pos[u] = -2
+            size -= 1
+            if size > 0:
+                x = heap[size]
+                dx = d[x]
+                i = 0
+                while True:
+                    c = 2 * i + 1
+                    if c >= size:
+                        break
+                    hc = heap[c]
+                    dc = d[hc]
+                    if c + 1 < size:
+                        h2 = heap[c + 1]
+                        d2 = d[h2]
+                        if d2 < dc or (d2 == dc and h2 > hc):
+                            c += 1
+                            hc = h2
+                            dc = d2
+                    if dc < dx or (dc == dx and hc > x):
+                        heap[i] = hc
+                        pos[hc] = i
+                        i = c
+                    else:
+                        break
+                heap[i] = x
+                pos[x] = i
+            du = d[u]
+            for e in range(indptr[u], indptr[u + 1]):
+                v = tails[e]
+                offer = du + costs[e]
+                if d[v] > offer:  # strictly better, as scipy: the first settled offer stays
+                    d[v] = offer
+                    p[v] = u
+                    i = pos[v]
+                    if i < 0:  # newly reached (a settled node never improves: costs >= 0)
+                        i = size
+                        size += 1
+                    while i > 0:  # move v up to its place
+                        parent = (i - 1) >> 1
+                        hp = heap[parent]
+                        dp = d[hp]
+                        if offer < dp or (offer == dp and v > hp):
+                            heap[i] = hp
+                            pos[hp] = i
+                            i = parent
+                        else:
+                            break
+                    heap[i] = v
+                    pos[v] = i
+    return 0

@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from edlc.sim.rescue.arrays import GROUPS
+from edlc.teachers.advert import Advert
 from edlc.teachers.channel import Channel
 from edlc.teachers.messages import MessageKind, MessageLog
 from edlc.teachers.plan import Plan
@@ -299,14 +300,17 @@ class School:
         """
         robots = np.asarray(robots, np.int64)
         reports = self._hand_in(robots, samples, owner, arrays) if len(samples) else None
+        adverts = [teacher.advertise() for teacher in self.teachers]
         offer_robot, offer_teacher = self._offers
         n = choose_offers(
-            robots, self._u, self.trust, self._rates(), self.source, self.current,
+            robots, self._u, self.trust, self._rates(adverts), self.source, self.current,
             arrays.teacher, self.crossover, offer_robot, offer_teacher, self._offer_groups,
             self._offer_accepted,
         )  # fmt: skip
-        if reports is not None and n == 0:  # the common case: reports only, in robot order
-            at, teacher = np.nonzero(reports)
+        if reports is None:
+            reports = np.zeros((robots.size, len(self.teachers)), np.int64)
+        at, teacher = np.nonzero(reports)
+        if n == 0:  # the common case: reports only, in robot order
             self.messages.extend(
                 MessageKind.REPORT, robots[at].tolist(), teacher.tolist(),
                 reports[at, teacher].tolist(),
@@ -320,14 +324,15 @@ class School:
             strict=True,
         )
         pending = next(offers, None)
+        reported = zip(at.tolist(), teacher.tolist(), reports[at, teacher].tolist(), strict=True)
+        report = next(reported, None)
         for i, r in enumerate(robots.tolist()):
-            if reports is not None:
-                for t in np.flatnonzero(reports[i]).tolist():
-                    self.messages.add(MessageKind.REPORT, r, t, samples=int(reports[i, t]))
+            while report is not None and report[0] == i:
+                self.messages.add(MessageKind.REPORT, r, report[1], samples=report[2])
+                report = next(reported, None)
             while pending is not None and pending[0] == r:
                 _, t, mask, accepted = pending
-                groups = [g for g in range(GROUPS) if mask >> g & 1]
-                self._offer(arrays, graph, r, t, groups, accepted)
+                self._offer(arrays, graph, r, t, mask, accepted, adverts[t].expected_reward)
                 pending = next(offers, None)
 
     def _hand_in(
@@ -361,12 +366,13 @@ class School:
         """The teacher a student picks with draw ``u`` (probability: ``trust * rate`` / sum)."""
         return int(pick_teacher(self.trust[robot], self._rates(), float(u)))
 
-    def _rates(self) -> np.ndarray:
+    def _rates(self, adverts: list[Advert] | None = None) -> np.ndarray:
         """Each teacher's advertised reward per tick now, floored (the weights of the choice)."""
         if len(self.teachers) == 1:
             return np.ones(1)
-        rates = [teacher.advertise().rate for teacher in self.teachers]
-        return np.maximum(np.array(rates, np.float64), _MIN_RATE)
+        if adverts is None:
+            adverts = [teacher.advertise() for teacher in self.teachers]
+        return np.maximum(np.array([a.rate for a in adverts], np.float64), _MIN_RATE)
 
     def _offer(
         self,
@@ -374,20 +380,25 @@ class School:
         graph: NavGraph,
         r: int,
         t: int,
-        groups: list[int],
+        mask: int,
         accepted: bool,
+        expected_reward: float,
     ) -> None:
+        """Offer teacher ``t``'s plan for the groups in bit mask ``mask``; take it if accepted."""
+        groups = [g for g in range(GROUPS) if mask >> g & 1]
         slot = int(self.current[t])
         plan = self.book.plans[slot]
+        n_targets, n_nodes = plan.next_hop.shape
         node = ",".join(self.group_nodes[g] for g in groups)
         self.offered[t] += 1
         self.messages.add(MessageKind.PLAN_REQUEST, r, t, node=node)
-        rows = np.concatenate([_group_rows(g, plan.next_hop.shape[0]) for g in groups])
-        entries, corrupted, dropped = rows.size * plan.next_hop.shape[1], 0, 0
+        entries = sum(_group_rows(g, n_targets).size for g in groups) * n_nodes
+        corrupted = dropped = 0
         new_slot = slot
         if accepted:
             self.accepted[t] += 1
             if not self.channel.perfect:
+                rows = np.concatenate([_group_rows(g, n_targets) for g in groups])
                 held = [int(arrays.plan[r, g]) for g in groups]
                 previous = _previous_rows(self.book, held, groups, plan.next_hop.shape)
                 received, corrupted, dropped = self.channel.transmit(
@@ -407,7 +418,7 @@ class School:
             entries=entries,
             corrupted=corrupted,
             dropped=dropped,
-            expected_reward=float(self.teachers[t].advertise().expected_reward),
+            expected_reward=float(expected_reward),
             epsilon=float(self.live_epsilon[t]),
             accepted=accepted,
             node=node,
@@ -424,9 +435,7 @@ class School:
             BASELINE_RATE, *self._obs,
         )  # fmt: skip
         if n:
-            self._observed.extend(
-                zip(*(column[:n].tolist() for column in self._obs), strict=True)
-            )
+            self._observed.extend(zip(*(column[:n].tolist() for column in self._obs), strict=True))
 
     def mean_trust(self) -> np.ndarray:
         """Mean trust of the students in each teacher."""

@@ -11,9 +11,10 @@ another, and this module's kernel computes the same numbers, bit for bit, with l
   (``dist[v] > dist[u] + cost``). All pairs in the queue are distinct, so any exact priority queue
   with that order settles the same nodes in the same order with the same sums.
 * The kernel uses an indexed binary heap with decrease-key (one entry per node instead of one per
-  improvement), the same order and the same strict comparison, so distances and predecessors
-  are scipy's, ties included; the order of a node's edges does not matter (each neighbour is
-  offered once per settled node). ``tests/sim/test_shortest.py`` checks it against scipy.
+  improvement, about a third as many), the same order and the same strict comparison, so
+  distances and predecessors are scipy's, ties included; the order of a node's edges does not
+  matter (each neighbour is offered once per settled node). ``tests/sim/test_shortest.py`` checks
+  it against scipy.
 * Targets are independent: rows are split over up to :data:`MAX_THREADS` threads (the kernel
   releases the GIL), which changes nothing in the results.
 
@@ -71,8 +72,8 @@ def reverse_dijkstra(
     bounds = _row_chunks(k)
 
     def rows(a: int, b: int) -> None:
-        heap, pos = np.empty(n, np.int32), np.empty(n, np.int32)
-        _dijkstra_rows(indptr, tails, costs, targets[a:b], dist[a:b], pred[a:b], heap, pos)
+        heap, key, pos = np.empty(n, np.int32), np.empty(n), np.empty(n, np.int32)
+        _dijkstra_rows(indptr, tails, costs, targets[a:b], dist[a:b], pred[a:b], heap, key, pos)
 
     if len(bounds) == 1:
         rows(*bounds[0])
@@ -113,12 +114,13 @@ def _row_chunks(k: int) -> list[tuple[int, int]]:
 
 
 @njit
-def _dijkstra_rows(indptr, tails, costs, targets, dist, pred, heap, pos):
+def _dijkstra_rows(indptr, tails, costs, targets, dist, pred, heap, key, pos):
     """Dijkstra from each of ``targets`` into the rows of ``dist`` and ``pred`` (see module doc).
 
-    ``heap`` and ``pos`` are int32 scratch arrays of ``n`` entries: a binary heap of node ids,
-    smallest ``(dist, -node)`` first, and each node's slot in it (-1: not reached, -2: settled).
-    The sift loops are written out (calls to compiled helpers cost a third more).
+    Scratch arrays of ``n`` entries: ``heap`` (int32) a binary heap of node ids, smallest
+    ``(dist, -node)`` first, ``key`` (float64) their distances alongside (one load less per
+    comparison), ``pos`` (int32) each node's slot in the heap (-1: not reached, -2: settled). The
+    sift loops are written out (calls to compiled helpers cost a third more).
     """
     n = indptr.shape[0] - 1
     for k in range(targets.shape[0]):
@@ -131,6 +133,7 @@ def _dijkstra_rows(indptr, tails, costs, targets, dist, pred, heap, pos):
         s = targets[k]
         d[s] = 0.0
         heap[0] = s
+        key[0] = 0.0
         pos[s] = 0
         size = 1
         while size > 0:
@@ -139,28 +142,28 @@ def _dijkstra_rows(indptr, tails, costs, targets, dist, pred, heap, pos):
             size -= 1
             if size > 0:
                 x = heap[size]
-                dx = d[x]
+                dx = key[size]
                 i = 0
                 while True:
                     c = 2 * i + 1
                     if c >= size:
                         break
-                    hc = heap[c]
-                    dc = d[hc]
+                    dc = key[c]
                     if c + 1 < size:
-                        h2 = heap[c + 1]
-                        d2 = d[h2]
-                        if d2 < dc or (d2 == dc and h2 > hc):
+                        d2 = key[c + 1]
+                        if d2 < dc or (d2 == dc and heap[c + 1] > heap[c]):
                             c += 1
-                            hc = h2
                             dc = d2
+                    hc = heap[c]
                     if dc < dx or (dc == dx and hc > x):
                         heap[i] = hc
+                        key[i] = dc
                         pos[hc] = i
                         i = c
                     else:
                         break
                 heap[i] = x
+                key[i] = dx
                 pos[x] = i
             du = d[u]
             for e in range(indptr[u], indptr[u + 1]):
@@ -175,14 +178,16 @@ def _dijkstra_rows(indptr, tails, costs, targets, dist, pred, heap, pos):
                         size += 1
                     while i > 0:  # move v up to its place
                         parent = (i - 1) >> 1
+                        dp = key[parent]
                         hp = heap[parent]
-                        dp = d[hp]
                         if offer < dp or (offer == dp and v > hp):
                             heap[i] = hp
+                            key[i] = dp
                             pos[hp] = i
                             i = parent
                         else:
                             break
                     heap[i] = v
+                    key[i] = offer
                     pos[v] = i
     return 0

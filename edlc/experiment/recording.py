@@ -209,15 +209,17 @@ class RunRecorder:
 
         Taken before the episode's damage, for forks (:mod:`edlc.experiment.snapshot`).
         """
-        from edlc.experiment.snapshot import can_snapshot, capture, snapshot_name
+        from edlc.experiment.snapshot import can_snapshot, capture_npz, compress, snapshot_name
 
         every = self.snapshot_every
         if not every or (episode - 1) % every or not can_snapshot(sim):
             return
         recorded = [self._serials.get(i) is t.model for i, t in enumerate(self.parts.teachers)]
         first = (episode - 1) * sim.config.scenario.ticks
-        data = capture(sim, episode, recorded)
-        self.rec.add_attachment(snapshot_name(episode), data, "application/zstd", tick=first)
+        npz = capture_npz(sim, episode, recorded)  # now: the state changes as the run goes on
+        self.rec.add_attachment_later(
+            snapshot_name(episode), lambda: compress(npz), "application/zstd", tick=first
+        )
 
     def recorded_models(self, flags: list[bool]) -> None:
         """After a restore: the teacher models the run had recorded (not written again)."""

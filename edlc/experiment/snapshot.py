@@ -40,6 +40,8 @@ __all__ = [
     "SnapshotError",
     "can_snapshot",
     "capture",
+    "capture_npz",
+    "compress",
     "restore",
     "snapshot_name",
 ]
@@ -94,13 +96,28 @@ def _set_rng(rng: np.random.Generator, state: dict[str, Any]) -> None:
 def capture(sim: Simulation, episode: int, recorded_models: list[bool]) -> bytes:
     """The simulation's state at the start of ``episode`` as compressed ``.npz`` bytes.
 
+    ``compress(capture_npz(...))``: a recorder compresses in the background.
+
     Args:
         sim: The simulation, between episodes.
         episode: The episode about to start.
         recorded_models: Per teacher, whether the recorder has written its current model.
     """
+    return compress(capture_npz(sim, episode, recorded_models))
+
+
+def compress(npz: bytes) -> bytes:
+    """The attachment's bytes of a snapshot's ``.npz`` (zstd level 9)."""
     import zstandard
 
+    return bytes(zstandard.ZstdCompressor(level=9).compress(npz))
+
+
+def capture_npz(sim: Simulation, episode: int, recorded_models: list[bool]) -> bytes:
+    """The simulation's state at the start of ``episode`` as ``.npz`` bytes (not compressed).
+
+    The arguments are those of :func:`capture`.
+    """
     state: dict[str, Any] = {}
     meta: dict[str, Any] = {
         "format": _FORMAT,
@@ -158,7 +175,7 @@ def capture(sim: Simulation, episode: int, recorded_models: list[bool]) -> bytes
             }
         )
     state["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
-    return bytes(zstandard.ZstdCompressor(level=9).compress(write_state(state)))
+    return write_state(state)
 
 
 def restore(sim: Simulation, data: bytes) -> tuple[int, list[bool]]:

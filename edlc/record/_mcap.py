@@ -7,16 +7,24 @@ records in the same order, the same chunk boundaries, message indexes, summary a
 compare the two writers byte for byte). The records other than messages are mcap's own record
 classes.
 
-What differs is the cost of a message. mcap builds a ``Message`` object, writes it field by field
-into the chunk and keeps its message index as a list of tuples; here one ``struct`` call packs the
-record's header, the chunk is a plain ``BytesIO`` and the message index of a channel is a flat
-list of ints, packed into its record only when the chunk is closed.
+What differs is the cost. mcap builds a ``Message`` object, writes it field by field into the
+chunk and keeps its message index as a list of tuples; here one ``struct`` call packs the record's
+header, the chunk is a plain ``BytesIO`` and the message index of a channel is a flat list of ints,
+packed into its record only when the chunk is closed.
+
+And the compression of a chunk that filled up (and of a deferred attachment,
+:meth:`ChunkedWriter.add_attachment_later`) runs in a background thread (zstd and lz4 release the
+GIL) while the caller goes on filling the next chunk. The records are still written in the order of
+the calls: every write to the stream first writes what the background produced before it, and
+:meth:`~ChunkedWriter.flush` waits for everything, so a flush is a crash-safe point as before.
 """
 
 from __future__ import annotations
 
 import struct
+import threading
 import zlib
+from collections.abc import Callable
 from io import BufferedWriter, BytesIO, RawIOBase
 from typing import IO, Any
 
@@ -26,7 +34,6 @@ from mcap.records import (
     Attachment,
     AttachmentIndex,
     Channel,
-    Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
@@ -47,6 +54,9 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 _INDEX_HEAD = struct.Struct("<BQHI")
 """Opcode, record length, channel id, byte length of the (log time, offset) pairs."""
+_CHUNK_HEAD = struct.Struct("<BQQQQI")
+"""Opcode, record length, start time, end time, uncompressed size and CRC (then the compression
+name, the data length and the data)."""
 _FOOTER_CRC_HEAD = struct.Struct("<BQQQ")
 
 
@@ -71,11 +81,45 @@ def _record_bytes(record: McapRecord) -> bytes:
     return data
 
 
+def _chunk_record(
+    compression: str, data: bytes, start_time: int, end_time: int, size: int, crc: int
+) -> list[bytes]:
+    """The parts of a Chunk record (mcap's ``Chunk.write``, without copying the data)."""
+    name = compression.encode()
+    length = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(data)
+    head = _CHUNK_HEAD.pack(Opcode.CHUNK, length, start_time, end_time, size, crc)
+    return [head, struct.pack("<I", len(name)), name, struct.pack("<Q", len(data)), data]
+
+
 def _message_index(channel_id: int, pairs: list[int]) -> bytes:
     """A Message Index record from the flat ``[log_time, offset, log_time, offset, ...]``."""
     size = 8 * len(pairs)
     head = _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + size, channel_id, size)
     return head + struct.pack(f"<{len(pairs)}Q", *pairs)
+
+
+class _Background:
+    """A value computed in a daemon thread, then handed to ``write`` (in the caller's thread)."""
+
+    def __init__(self, produce: Callable[[], Any], write: Callable[[Any], None]) -> None:
+        self._produce, self._write = produce, write
+        self._result: Any = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="edlc-mcap", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._result = self._produce()
+        except BaseException as exc:  # handed to the caller in finish()
+            self._error = exc
+
+    def finish(self) -> None:
+        """Wait for the value and write it (re-raising what the thread raised)."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        self._write(self._result)
 
 
 class _Chunk:
@@ -104,6 +148,8 @@ class ChunkedWriter:
         chunk_size: A chunk is closed after the record that makes it larger than this (bytes,
             uncompressed).
         compression: mcap's ``CompressionType`` of the chunks.
+        background: Compress full chunks and deferred attachments in a background thread
+            (the bytes are the same either way).
     """
 
     def __init__(
@@ -111,10 +157,13 @@ class ChunkedWriter:
         output: IO[Any],
         chunk_size: int = 1024 * 1024,
         compression: CompressionType = CompressionType.ZSTD,
+        background: bool = True,
     ) -> None:
         self._stream: IO[Any] = BufferedWriter(output) if isinstance(output, RawIOBase) else output
         self._chunk_size = chunk_size
         self._compression = compression
+        self._background = background
+        self._pending: list[_Background] = []  # in the order their records go into the file
         self._chunk = _Chunk()
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
@@ -197,10 +246,16 @@ class ChunkedWriter:
         )
         buffer.write(data)
         if buffer.tell() > self._chunk_size:
-            self._close_chunk()
+            self._close_chunk(self._background)
+
+    def _write_pending(self) -> None:
+        """Write what the background threads produced (before anything else is written)."""
+        while self._pending:
+            self._pending.pop(0).finish()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Write a Metadata record (outside chunks) and index it."""
+        self._write_pending()
         offset = self._stream.tell()
         record = _record_bytes(Metadata(name=name, metadata=data))
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=len(record), name=name))
@@ -210,6 +265,12 @@ class ChunkedWriter:
         self, create_time: int, log_time: int, name: str, media_type: str, data: bytes
     ) -> None:
         """Write an Attachment record (outside chunks) and index it."""
+        self._write_pending()
+        self._write_attachment(create_time, log_time, name, media_type, data)
+
+    def _write_attachment(
+        self, create_time: int, log_time: int, name: str, media_type: str, data: bytes
+    ) -> None:
         offset = self._stream.tell()
         attachment = Attachment(
             create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data
@@ -228,45 +289,88 @@ class ChunkedWriter:
         )
         self._stream.write(record)
 
+    def add_attachment_later(
+        self,
+        create_time: int,
+        log_time: int,
+        name: str,
+        media_type: str,
+        produce: Callable[[], bytes],
+    ) -> None:
+        """An attachment whose data ``produce()`` makes (in the background, when enabled).
+
+        It is written where :meth:`add_attachment` would have written it: before any record of a
+        later call (a chunk closed later, metadata, another attachment).
+        """
+
+        def write(data: bytes) -> None:
+            self._write_attachment(create_time, log_time, name, media_type, data)
+
+        if self._background:
+            self._pending.append(_Background(produce, write))
+        else:
+            self.add_attachment(create_time, log_time, name, media_type, produce())
+
     def _maybe_close_chunk(self) -> None:
         if self._chunk.buffer.tell() > self._chunk_size:
-            self._close_chunk()
+            self._close_chunk(self._background)
 
-    def _close_chunk(self) -> None:
-        """Write the chunk and its message indexes (nothing when it holds no message)."""
+    def _close_chunk(self, background: bool = False) -> None:
+        """Write the chunk and its message indexes (nothing when it holds no message).
+
+        With ``background``, it is compressed in a thread and written by the next write.
+        """
         chunk = self._chunk
         if not chunk.messages:
             return
         raw = chunk.buffer.getvalue()
-        compression, data = _compress(self._compression, raw)
-        record = _record_bytes(
-            Chunk(
-                compression=compression,
-                data=data,
-                message_start_time=chunk.start_time,
-                message_end_time=chunk.end_time,
-                uncompressed_crc=zlib.crc32(raw),
-                uncompressed_size=len(raw),
-            )
-        )
+        times, indexes = (chunk.start_time, chunk.end_time), chunk.indexes
+        chunk.reset()
+        kind = self._compression
+
+        def produce() -> tuple[str, bytes, int]:
+            return (*_compress(kind, raw), zlib.crc32(raw))
+
+        def write(result: tuple[str, bytes, int]) -> None:
+            self._write_chunk(raw, times, indexes, *result)
+
+        if background and kind != CompressionType.NONE:
+            self._pending.append(_Background(produce, write))
+        else:
+            self._write_pending()
+            write(produce())
+
+    def _write_chunk(
+        self,
+        raw: bytes,
+        times: tuple[int, int],
+        indexes: dict[int, list[int]],
+        compression: str,
+        data: bytes,
+        crc: int,
+    ) -> None:
+        """Write a Chunk record and its Message Index records; remember its Chunk Index."""
         stream = self._stream
         chunk_start = stream.tell()
-        stream.write(record)
-        index_start = chunk_start + len(record)
+        record = _chunk_record(compression, data, *times, len(raw), crc)
+        chunk_length = sum(len(part) for part in record)
+        index_start = chunk_start + chunk_length
         offsets: dict[int, int] = {}
-        indexes = []
+        records = []
         length = 0
-        for channel_id, pairs in chunk.indexes.items():
+        for channel_id, pairs in indexes.items():
             offsets[channel_id] = index_start + length
-            indexes.append(_message_index(channel_id, pairs))
-            length += len(indexes[-1])
-        stream.write(b"".join(indexes))
+            records.append(_message_index(channel_id, pairs))
+            length += len(records[-1])
+        stream.write(b"".join(record[:-1]))
+        stream.write(data)
+        stream.write(b"".join(records))
         self._chunk_indexes.append(
             ChunkIndex(
-                message_start_time=chunk.start_time,
-                message_end_time=chunk.end_time,
+                message_start_time=times[0],
+                message_end_time=times[1],
                 chunk_start_offset=chunk_start,
-                chunk_length=len(record),
+                chunk_length=chunk_length,
                 message_index_offsets=offsets,
                 message_index_length=length,
                 compression=compression,
@@ -274,10 +378,10 @@ class ChunkedWriter:
                 uncompressed_size=len(raw),
             )
         )
-        chunk.reset()
 
     def flush(self) -> None:
-        """Close the chunk in progress (if it holds a message) and flush the stream."""
+        """Write everything (the chunk in progress too, if it holds a message); flush the stream."""
+        self._write_pending()
         self._close_chunk()
         self._stream.flush()
 
@@ -287,6 +391,7 @@ class ChunkedWriter:
 
         The stream is not closed.
         """
+        self._write_pending()
         self._close_chunk()
         stream = self._stream
         stream.write(_record_bytes(DataEnd(0)))

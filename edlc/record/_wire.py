@@ -144,7 +144,7 @@ def _packed_fixed(tag: bytes, dtype: np.dtype) -> Encoder:
     """A packed array of ``dtype`` (also used for bools: ``dtype`` bool, one byte each)."""
 
     def enc(parts: list[bytes], value: Any) -> None:
-        if type(value) is np.ndarray and value.dtype == dtype:
+        if type(value) is np.ndarray and value.dtype is dtype:  # builtin dtypes are singletons
             raw = value.tobytes()  # any layout: the elements in order
         else:
             raw = np.ascontiguousarray(value, dtype=dtype).tobytes()
@@ -158,17 +158,21 @@ def _packed_bool(tag: bytes) -> Encoder:
     return _packed_fixed(tag, np.dtype(np.bool_))
 
 
-def _small_codes(arr: np.ndarray, name: str) -> np.ndarray:
-    """The codes as bytes; raises unless every code is in 0..127 (a one-byte varint)."""
+def _small_codes(arr: np.ndarray, name: str) -> bytes:
+    """The codes as bytes; raises unless every code is in 0..127 (a one-byte varint).
+
+    One-byte arrays are checked on their bytes (``isascii``: all below 128, int8 negatives are
+    128..255), without a numpy reduction.
+    """
     if arr.dtype.itemsize == 1 and arr.dtype.kind in "iub":
-        codes = arr.view(np.uint8)  # int8 negatives become 128..255: one test for both ends
-        if codes.max() <= 127:
-            return codes
+        raw = arr.tobytes()
+        if raw.isascii():
+            return raw
         lo, hi = arr.min(), arr.max()
     else:
         lo, hi = arr.min(), arr.max()
         if lo >= 0 and hi <= 127:
-            return arr.astype(np.uint8)
+            return arr.astype(np.uint8).tobytes()
     raise InvalidRecordError(f"{name}: codes must be in 0..127, got {lo}..{hi}")
 
 
@@ -177,7 +181,7 @@ def _packed_small_enum(tag: bytes, name: str) -> Encoder:
         arr = np.asarray(value)
         if arr.size == 0:
             return
-        raw = _small_codes(arr.reshape(-1), name).tobytes()
+        raw = _small_codes(arr, name)
         parts += (tag, encode_varint(len(raw)), raw)
 
     return enc

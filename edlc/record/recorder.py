@@ -15,7 +15,7 @@ import hashlib
 import json
 import os
 import platform
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
@@ -196,15 +196,21 @@ class Recorder(TopicWriters, LearningWriters):
     def _emit(
         self, topic: str, message_class: Any, tick: int, data: bytes, episode: int | None = None
     ) -> None:
-        self._check_open()
+        """Write one message of ``topic`` at ``tick`` (the per-message path: kept short)."""
+        if self.closed:
+            self._check_open()
         tick = int(tick)
         if tick < 0:
             raise InvalidRecordError(f"tick must be >= 0, got {tick}")
-        if episode is not None and self._flush_on_episode:
-            if self._episode is not None and episode != self._episode:
+        if episode is not None and episode != self._episode and self._flush_on_episode:
+            if self._episode is not None:
                 self.flush()
             self._episode = episode
-        channel_id = self._channel(topic, message_class)
+        entry = self._channels.get(topic)
+        if entry is not None and entry[2] is message_class:
+            channel_id = entry[0]
+        else:
+            channel_id = self._channel(topic, message_class)
         ns = tick * self.dt_ns
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
@@ -280,3 +286,27 @@ class Recorder(TopicWriters, LearningWriters):
             media_type=media_type,
             data=raw,
         )
+
+    def add_attachment_later(
+        self,
+        name: str,
+        produce: Callable[[], bytes],
+        media_type: str = "application/octet-stream",
+        *,
+        tick: int = 0,
+    ) -> None:
+        """Attach a file whose content ``produce()`` makes in a background thread.
+
+        For content that is expensive to finish but needs nothing that changes meanwhile (the
+        compression of a snapshot: zstd runs without the GIL). The file is the same as with
+        :meth:`add_attachment` at this point; the record is written before the next record that
+        goes to the file, at the latest by the next :meth:`flush`.
+
+        Args:
+            name: Attachment name.
+            produce: Makes the content (called once, in another thread).
+            media_type: Media type.
+            tick: Tick the attachment belongs to.
+        """
+        self._check_open()
+        self._writer.add_attachment_later(0, int(tick) * self.dt_ns, name, media_type, produce)

@@ -4,14 +4,17 @@
 ``edlc/data/xbt/rescue.json`` with the result of the batched evaluator, bit for bit (the engine
 differential tests compare whole recordings), at a fraction of its cost:
 
-1. the home branch, for the robots at home, with the batched leaves (``home_visit``: the school's
-   visit, which is the teachers' logic; ``drop_off`` for those carrying a victim);
-2. everything below it (pick-up, the way home, exploring, the ``move`` external choice with its
-   candidate edges and ``go``) for all other robots in one call of the compiled
-   :func:`~edlc.sim.rescue.kernels.rescue_tick`, in robot order.
+1. the school's part of the home branch for the robots at home, with the batched leaf
+   ``home_visit`` (samples handed in, plans taken: the teachers' logic, in one place);
+2. the rest of the tree (the drop-off at home; pick-up, the way home, exploring, the ``move``
+   external choice with its candidate edges and ``go``) for every robot in one call of the
+   compiled :func:`~edlc.sim.rescue.kernels.rescue_tick`, in robot order;
+3. the school's judgement of the teachers of the robots that delivered
+   (:meth:`~edlc.sim.rescue.home.Home.delivered`, what ``drop_off`` calls).
 
-The order is the batched evaluator's: it too ticks the home branch for every robot at home before
-any robot's later branches, and nothing a robot does below home depends on another robot.
+The results are the batched evaluator's, which ticks the home branch of every robot at home
+before any robot's later branches: nothing a robot does after home depends on another robot, nor
+on the trust that the deliveries change (read only at the next visits).
 
 :func:`compiled_support` says why a run cannot use it (another design, a world whose moves take
 several ticks, a recorded XBT trace); ``auto`` then picks the batched or reference engine.
@@ -97,7 +100,7 @@ class CompiledRescue:
             raise XbtError(f"n_agents must be >= 1, got {n_agents}")
         announce_compile(rescue_tick, "the compiled engine's tick kernel")
         self.n_agents = n_agents
-        self._done = np.zeros(n_agents, bool)
+        self._dropped = np.zeros(n_agents, np.int64)
         self._status = np.zeros(n_agents, np.int8)
         self._reward = np.zeros(n_agents, np.float64)
         self._graph: NavGraph | None = None
@@ -122,32 +125,28 @@ class CompiledRescue:
         graph = world.graph
         if graph is not self._graph:
             self._fit(graph)
-        done, status = self._done, self._status
-        done.fill(False)
+        status = self._status
         home = np.flatnonzero(arrays.node == graph.home)
         if home.size:
-            ctx.home_visit(home)
-            delivering = home[arrays.carrying[home]]
-            if delivering.size:
-                ctx.drop_off(delivering)
-                done[delivering] = True
-        status.fill(1)  # SUCCEEDED: the robots done at home; the kernel writes the others
+            ctx.home_visit(home)  # the school's part of the home branch; drop-offs follow below
         samples = ctx.samples
         needed = int(samples.count.max()) + self._per_robot
         if needed > samples.capacity:
             samples.grow(needed)
         school = ctx.school
         ev_robot, ev_kind, ev_value = self._events
-        n_events = rescue_tick(
-            done, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
+        n_events, n_dropped = rescue_tick(
+            graph.home, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
             arrays.activity, arrays.reward, arrays.delivered, arrays.damage, arrays.recent,
             ctx.random.u, world.site_mask, world.targets, graph.indptr, graph.indices,
             graph.cost, school.plan_tables(), school.epsilons(), ctx.locate_p,
-            ctx.pickup_reward, ctx.retarget_p, ctx.failure_penalty, ctx.explore,
-            ctx.random_fallback, ctx.loop_guard, ctx.tick, samples.count, samples.tick,
-            samples.src, samples.dst, samples.cost, samples.failed, samples.teacher,
-            ev_robot, ev_kind, ev_value, status, self._cand,
+            ctx.pickup_reward, ctx.dropoff_reward, ctx.retarget_p, ctx.failure_penalty,
+            ctx.explore, ctx.random_fallback, ctx.loop_guard, ctx.tick, samples.count,
+            samples.tick, samples.src, samples.dst, samples.cost, samples.failed,
+            samples.teacher, ev_robot, ev_kind, ev_value, status, self._cand, self._dropped,
         )  # fmt: skip
+        if n_dropped and not ctx.is_virtual:  # drop_off's judgement of the teachers followed
+            school.delivered(self._dropped[:n_dropped], arrays)
         if n_events:
             ctx.events.extend(
                 ev_robot[:n_events].copy(), ev_kind[:n_events].copy(), ev_value[:n_events].copy()

@@ -1,10 +1,10 @@
-"""The rescue tree below the home branch as one compiled loop over robots (the compiled engine).
+"""The rescue tree as one compiled loop over robots (the compiled engine), the school's part aside.
 
 :func:`rescue_tick` is the bundled rescue XBT (``edlc/data/xbt/rescue.json``) with its leaves
-inlined, for every robot whose tree did not finish at home this tick, in robot order::
+inlined, for every robot, in robot order::
 
     choice
-      when at_home: home_visit; when carrying: drop_off      <- done by the engine before the kernel
+      when at_home: home_visit (the school's: done before the kernel); when carrying: drop_off
       when victim_located: pick_up
       when carrying: target_home; move (external choice over candidate_edges, go)
       target_victim; move
@@ -27,6 +27,7 @@ __all__ = ["max_events_per_robot", "rescue_tick"]
 _OK, _FAIL = 1, 2  # Status.SUCCEEDED, Status.FAILED
 _RESCUE, _RETURN, _EXPLORE = int(Activity.RESCUE), int(Activity.RETURN), int(Activity.EXPLORE)
 _MOVE, _PICKUP, _FAILURE = int(RewardKind.MOVE), int(RewardKind.PICKUP), int(RewardKind.FAILURE)
+_DROPOFF = int(RewardKind.DROPOFF)
 _LOCATE, _RETARGET, _RETARGET_PICK, _EXPLORE_U, _EXPLORE_PICK = 0, 1, 2, 3, 4
 """Rows of the per-tick draws (:attr:`~edlc.sim.rescue.arrays.TickRandom.PURPOSES`)."""
 
@@ -43,7 +44,7 @@ def max_events_per_robot(max_degree: int) -> int:
 
 @njit
 def rescue_tick(  # noqa: D417 (arguments described in groups)
-    done,
+    home,
     node,
     target,
     carrying,
@@ -64,6 +65,7 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
     live_epsilon,
     locate_p,
     pickup_reward,
+    dropoff_reward,
     retarget_p,
     failure_penalty,
     explore,
@@ -82,11 +84,14 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
     ev_value,
     status,
     cand,
+    dropped,
 ):
-    """Tick the rescue tree below the home branch for every robot not ``done``.
+    """Tick the rescue tree of every robot, its home visit done (by the school, before the call).
 
     Args:
-        done: Robots whose tree already SUCCEEDED at home this tick (they are left alone).
+        home: The home node. A robot there is in the home branch: its visit is done, so only the
+            drop-off is left (``when carrying: drop_off``; the school judges its teachers after
+            the call: the robots in ``dropped``); one that carries nothing goes on.
         node, target, carrying, teacher, plan, activity, reward, delivered, damage, recent: The
             swarm's arrays (:class:`~edlc.sim.rescue.arrays.SwarmArrays`), updated in place.
         u: The tick's draws, ``(5, N)`` in the rows of ``TickRandom.PURPOSES``.
@@ -94,22 +99,36 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
         indptr, indices, cost: The true graph in CSR form.
         tables: ``(P, K, n)`` next-hop tables of the plan book.
         live_epsilon: Each teacher's current exploration rate (last entry: no teacher).
-        locate_p, pickup_reward, retarget_p, failure_penalty: The swarm's rules.
+        locate_p, pickup_reward, dropoff_reward, retarget_p, failure_penalty: The swarm's rules.
         explore, random_fallback, loop_guard: The students' options.
         tick: The tick number.
         s_count, s_tick, s_src, s_dst, s_cost, s_failed, s_teacher: The sample buffer.
         ev_robot, ev_kind, ev_value: Output: the reward events, in robot order.
-        status: Output: each robot's tree status (not written for ``done`` robots).
+        status: Output: each robot's tree status.
         cand: Scratch, at least ``max_degree + 1`` entries.
+        dropped: Output: the robots that delivered a victim, in order.
 
     Returns:
-        The number of reward events written.
+        ``(events, deliveries)``: how many reward events and entries of ``dropped`` were written.
     """
     n_ev = 0
+    n_dropped = 0
     n_sites = targets.shape[0] - 1
     slots = recent.shape[1]
     for i in range(node.shape[0]):
-        if done[i]:
+        # when at_home: home_visit (done); when carrying: drop_off. A robot at home that carries
+        # nothing fails the branch (`when carrying` fails) and goes on to the next ones.
+        if node[i] == home and carrying[i]:
+            carrying[i] = False
+            reward[i] += dropoff_reward
+            ev_robot[n_ev] = i
+            ev_kind[n_ev] = _DROPOFF
+            ev_value[n_ev] = dropoff_reward
+            n_ev += 1
+            delivered[i] += dropoff_reward
+            dropped[n_dropped] = i
+            n_dropped += 1
+            status[i] = _OK
             continue
         # when victim_located: pick_up
         if site_mask[node[i]] and u[_LOCATE, i] < locate_p:
@@ -239,4 +258,4 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
             if branch == 1:
                 status[i] = _FAIL
             branch += 1
-    return n_ev
+    return n_ev, n_dropped

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rescue_rig import DECISIONS, DESIGN, make_teacher, worlds
 
+from edlc._jit import JIT
 from edlc.codes import Activity, RewardKind
 from edlc.experiment import RunConfig, run
 from edlc.experiment.verify import iter_messages
@@ -273,6 +274,7 @@ def test_a_compiled_physics_run_records_the_batched_runs_messages(tmp_path: Path
     assert "/samples" in read_run(paths["batched"]).topics
 
 
+@pytest.mark.skipif(not JIT, reason="auto picks the compiled engine only where numba compiles")
 def test_auto_picks_the_compiled_engine_in_the_physics_world() -> None:
     from edlc.experiment.parts import build_parts
     from edlc.sim.rescue.compiled_physics import CompiledPhysicsRescue

@@ -14,10 +14,11 @@ plan-following design:
 3. everything below the home branch for all other robots in one call of the compiled
    :func:`~edlc.sim.rescue.kernels_q.rescue_q_tick`, in robot order.
 
-The Q-values of both q_choice nodes live in one array ``(2, N, keys, candidates)`` big enough for
-every key and candidate of the graph. :meth:`CompiledRescueQ.q_table` shows a node's table as the
-batched evaluator's :class:`~edlc.xbt.batched.base.QTable` of the same shape (the power of two it
-would have grown to by now) and the same values: a live view.
+The Q-values of both q_choice nodes live in a :class:`QStore`, a few columns per key (the
+candidates a node has), not the batched evaluator's dense ``(N, keys, candidates)`` tables (a
+tenth of their memory in the paper world). :meth:`CompiledRescueQ.q_table` gives a node's table as
+the batched evaluator's :class:`~edlc.xbt.batched.base.QTable`: the same shape (the power of two
+it would have grown to by now) and the same values, as a copy.
 """
 
 from __future__ import annotations
@@ -30,7 +31,13 @@ import numpy as np
 
 from edlc._jit import JIT, announce_compile
 from edlc.sim.rescue.kernels import max_events_per_robot
-from edlc.sim.rescue.kernels_q import SEEN_ANY, SEEN_CAND, SEEN_KEY, rescue_q_tick
+from edlc.sim.rescue.kernels_q import (
+    SEEN_ANY,
+    SEEN_CAND,
+    SEEN_KEY,
+    register_candidates,
+    rescue_q_tick,
+)
 from edlc.xbt._tree import index_tree
 from edlc.xbt.batched.base import QTable
 from edlc.xbt.errors import XbtError
@@ -39,11 +46,12 @@ from edlc.xbt.nodes import QChoice
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.graph import NavGraph
+    from edlc.sim.rescue.arrays import SwarmArrays
     from edlc.sim.rescue.home import Home
     from edlc.sim.rescue.leaves import RescueSwarm
     from edlc.xbt.nodes import Node
 
-__all__ = ["CompiledRescueQ", "rescue_q_design"]
+__all__ = ["CompiledRescueQ", "QStore", "rescue_q_design"]
 
 
 @cache
@@ -67,6 +75,83 @@ def _plan_costs(school: Home) -> np.ndarray:
     if costs is not None:
         return cast(np.ndarray, costs())
     return cast(np.ndarray, cast(Any, school).book.costs)  # the School's plan book
+
+
+class QStore:
+    """The Q-values of both q_choice nodes, a few columns per key: ``q[b, robot, key, column]``.
+
+    A key is ``node * K + target``; the candidates met at a node (its out-neighbours, the plans'
+    hops from it) get a column there on first sight (:func:`~edlc.sim.rescue.kernels_q.
+    register_candidates`, ``slot_of[node, candidate]``), so the store holds ``N * n * K`` times
+    the most candidates of a node, where a dense ``(N, keys, candidates)`` table holds ``n`` per
+    key. :meth:`dense` gives a node's values as the batched evaluator's table.
+
+    Args:
+        n_agents: Swarm size.
+        initial: Each node's value of unseen entries.
+    """
+
+    def __init__(self, n_agents: int, initial: list[float]) -> None:
+        self.n_agents = n_agents
+        self.initial = initial
+        self.n_targets = 1
+        self.slot_of = np.full((0, 0), -1, np.int32)
+        self.n_known = np.zeros(0, np.int64)
+        self.q = self._fresh(1, 1)
+
+    def _fresh(self, keys: int, columns: int) -> np.ndarray:
+        q = np.empty((len(self.initial), self.n_agents, keys, columns))
+        for b, initial in enumerate(self.initial):
+            q[b] = initial
+        return q
+
+    def fit(self, n_nodes: int, n_targets: int) -> None:
+        """Hold the keys of ``n_nodes`` nodes and ``n_targets`` targets (keeping what is known)."""
+        old_n = self.slot_of.shape[0]
+        if n_nodes <= old_n and n_targets == self.n_targets:
+            return
+        if old_n and n_targets != self.n_targets:
+            raise XbtError("the compiled RL(Q) engine: the number of targets changed")
+        slot_of = np.full((n_nodes, n_nodes), -1, np.int32)
+        slot_of[:old_n, :old_n] = self.slot_of
+        n_known = np.zeros(n_nodes, np.int64)
+        n_known[:old_n] = self.n_known
+        self.slot_of, self.n_known, self.n_targets = slot_of, n_known, n_targets
+        self._grow(n_nodes * n_targets, self.q.shape[3])
+
+    def _grow(self, keys: int, columns: int) -> None:
+        """At least ``keys`` keys and ``columns`` columns, keeping the values."""
+        old = self.q
+        _, _, old_keys, old_columns = old.shape
+        if keys <= old_keys and columns <= old_columns:
+            return
+        self.q = self._fresh(max(keys, old_keys), max(columns, old_columns))
+        self.q[:, :, :old_keys, :old_columns] = old
+
+    def register(self, arrays: SwarmArrays, tables: np.ndarray, graph: NavGraph) -> None:
+        """Give every candidate a robot can try this tick its column (growing the store)."""
+        most = register_candidates(
+            arrays.node, arrays.plan, tables, graph.indptr, graph.indices, self.slot_of,
+            self.n_known,
+        )  # fmt: skip
+        if most > self.q.shape[3]:
+            self._grow(0, _pow2_at_least(most))
+
+    def reset(self, agents: Any) -> None:
+        """Set the Q-values of these robots to each node's initial value."""
+        for b, initial in enumerate(self.initial):
+            self.q[b, agents] = initial
+
+    def dense(self, b: int, keys: int, candidates: int) -> np.ndarray:
+        """Node ``b``'s values as a dense ``(N, keys, candidates)`` table (a copy)."""
+        values = np.full((self.n_agents, keys, candidates), self.initial[b])
+        node, cand = np.nonzero(self.slot_of >= 0)
+        column = self.slot_of[node, cand]
+        for t in range(self.n_targets):
+            key = node * self.n_targets + t
+            ok = (key < keys) & (cand < candidates)
+            values[:, key[ok], cand[ok]] = self.q[b][:, key[ok], column[ok]]
+        return values
 
 
 class CompiledRescueQ:
@@ -95,13 +180,12 @@ class CompiledRescueQ:
         self._indexed = indexed
         self._q_nodes = q_nodes  # pre-order: the return branch's move, then the explore branch's
         nodes = [cast(QChoice, indexed.nodes[i]) for i in q_nodes]
-        self._initial = [float(n.initial) for n in nodes]
         self._slot = np.array([indexed.explore_slot.get(i, -1) for i in q_nodes], np.int64)
         self._epsilon = np.array([n.epsilon for n in nodes], np.float64)
         self._alpha = np.array([n.alpha for n in nodes], np.float64)
         self._need = np.ones((2, 2), np.int64)  # per node: keys, candidates its table must hold
         self._seen = np.zeros((2, 3), np.int64)
-        self._q = self._fresh_q(1, 1)
+        self._store = QStore(n_agents, [float(n.initial) for n in nodes])
         self._no_draws = np.zeros((1, 2, 1))
         self._done = np.zeros(n_agents, bool)
         self._status = np.zeros(n_agents, np.int8)
@@ -122,31 +206,7 @@ class CompiledRescueQ:
         self._values = np.zeros(degree + 1, np.float64)
         size = self.n_agents * self._per_robot
         self._events = (np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
-        keys = _pow2_at_least(graph.n_nodes * n_targets)
-        cands = _pow2_at_least(graph.n_nodes)
-        _, _, old_keys, old_cands = self._q.shape
-        if keys > old_keys or cands > old_cands:  # grow, keeping what was learnt
-            old = self._q
-            keys, cands = max(keys, old_keys), max(cands, old_cands)
-            self._q = self._fresh_q(keys, cands)
-            self._q[:, :, :old_keys, :old_cands] = old
-
-    def _fresh_q(self, keys: int, cands: int) -> np.ndarray:
-        """Q-values ``(2, N, keys, cands)`` at their initial values.
-
-        ``np.zeros`` where the initial value is ``+0.0`` (the bundled design): the pages of keys
-        no robot meets are then never touched, so they take no memory.
-        """
-        q = np.zeros((2, self.n_agents, keys, cands))
-        for b, initial in enumerate(self._initial):
-            if initial != 0.0 or np.signbit(initial):
-                q[b] = initial
-        return q
-
-    def _reset_q(self, agents: Any) -> None:
-        """Set the Q-values of these robots to each node's initial value."""
-        for b, initial in enumerate(self._initial):
-            self._q[b, agents] = initial
+        self._store.fit(graph.n_nodes, n_targets)
 
     # -- ticking --------------------------------------------------------------------------------
     def tick(
@@ -165,20 +225,23 @@ class CompiledRescueQ:
         needed = int(samples.count.max()) + self._per_robot
         if needed > samples.capacity:
             samples.grow(needed)
+        school = ctx.school
+        tables = school.plan_tables()
+        store = self._store
+        store.register(arrays, tables, graph)
         xu = self._draws(ctx)
         seen = self._seen
         seen[:, SEEN_KEY] = -1
         seen[:, SEEN_CAND] = -1
         seen[:, SEEN_ANY] = 0
-        school = ctx.school
         ev_robot, ev_kind, ev_value = self._events
         n_events = rescue_q_tick(
             done, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
             arrays.activity, arrays.reward, arrays.delivered, arrays.damage, arrays.recent,
             ctx.random.u, world.site_mask, world.targets, graph.indptr, graph.indices,
-            graph.cost, school.plan_tables(), _plan_costs(school), school.epsilons(),
+            graph.cost, tables, _plan_costs(school), school.epsilons(),
             ctx.locate_p, ctx.pickup_reward, ctx.retarget_p, ctx.failure_penalty, ctx.explore,
-            ctx.random_fallback, ctx.loop_guard, ctx.tick, self._q, xu, self._slot,
+            ctx.random_fallback, ctx.loop_guard, ctx.tick, store.q, store.slot_of, xu, self._slot,
             self._epsilon, self._alpha, seen, samples.count, samples.tick, samples.src,
             samples.dst, samples.cost, samples.failed, samples.teacher, ev_robot, ev_kind,
             ev_value, status, xbt_reward, self._cand, self._values,
@@ -237,11 +300,11 @@ class CompiledRescueQ:
     def reset(self, agents: np.ndarray | None = None, *, learning: bool = False) -> None:
         """Nothing runs across ticks in the graph world; ``learning`` resets the Q-values too."""
         if learning:
-            self._reset_q(slice(None) if agents is None else np.asarray(agents, np.int64))
+            self._store.reset(slice(None) if agents is None else np.asarray(agents, np.int64))
 
     # -- the Q-tables, as the batched evaluator shows them ---------------------------------------
     def q_table(self, node_id: str) -> QTable:
-        """The :class:`QTable` of a q_choice node (live): the batched evaluator's shape and values.
+        """A q_choice node's :class:`QTable`: the batched evaluator's shape and values (a copy).
 
         Raises:
             XbtError: No such node, or not a q_choice.
@@ -257,7 +320,8 @@ class CompiledRescueQ:
         return {i: self._table(b) for b, i in enumerate(self._q_nodes)}
 
     def _table(self, b: int) -> QTable:
-        table = QTable(self.n_agents, self._initial[b])
+        store = self._store
+        table = QTable(self.n_agents, store.initial[b])
         keys, cands = (_pow2_at_least(int(n)) for n in self._need[b])
-        table.values = self._q[b, :, :keys, :cands]
+        table.values = store.dense(b, keys, cands)
         return table

@@ -16,10 +16,12 @@ Each step does what its batched form does (:mod:`~edlc.sim.rescue.leaves`,
 * ``candidate_edges``, ``go`` and the targets are those of :func:`~edlc.sim.rescue.kernels.
   rescue_tick` (written out again here: a kernel calling helpers with array arguments pays numba's
   reference counting on every call, three times the cost of the whole move);
-* the q_choice reads its Q-values ``q[node, robot, key, candidate]`` (key ``node * K + target``,
-  :meth:`~edlc.sim.rescue.leaves.RescueSwarm.node_target`), explores with the tick's XBT draws
-  ``xu[slot, 0/1, robot]`` (with probability epsilon the candidate ``int(u1 * m)`` goes first) and
-  otherwise tries the candidates by decreasing Q, ties in the generator's order (a stable sort);
+* the q_choice reads its Q-values ``q[b, robot, key, column]`` (key ``node * K + target``,
+  :meth:`~edlc.sim.rescue.leaves.RescueSwarm.node_target`; the candidate's column at its node,
+  :func:`register_candidates`: a node has a few candidates, not ``n``), explores with the tick's
+  XBT draws ``xu[slot, 0/1, robot]`` (with probability epsilon the candidate ``int(u1 * m)`` goes
+  first) and otherwise tries the candidates by decreasing Q, ties in the generator's order (a
+  stable sort);
 * ``go_learn`` is ``go`` with the reward ``-cost + d(node) - d(next)`` (``d``: the plan's cost to
   the target, 0 where unknown), ``-failure_penalty`` for a failed hop, and every tried candidate
   updates its Q-value at once: ``Q <- Q + alpha * (reward - Q)``;
@@ -37,7 +39,7 @@ from edlc._jit import njit
 from edlc.codes import Activity, RewardKind
 from edlc.sim.rescue.arrays import RECENT
 
-__all__ = ["SEEN_ANY", "SEEN_CAND", "SEEN_KEY", "rescue_q_tick"]
+__all__ = ["SEEN_ANY", "SEEN_CAND", "SEEN_KEY", "register_candidates", "rescue_q_tick"]
 
 _OK, _FAIL = 1, 2  # Status.SUCCEEDED, Status.FAILED
 _RESCUE, _RETURN, _EXPLORE = int(Activity.RESCUE), int(Activity.RETURN), int(Activity.EXPLORE)
@@ -48,6 +50,48 @@ _LOCATE, _RETARGET, _RETARGET_PICK, _EXPLORE_U, _EXPLORE_PICK = 0, 1, 2, 3, 4
 SEEN_KEY, SEEN_CAND, SEEN_ANY = 0, 1, 2
 """Columns of ``seen``: the largest key and candidate a q_choice met this tick, and whether any
 robot had a candidate (what the batched Q-table's growth depends on)."""
+
+
+@njit
+def register_candidates(node, plan, tables, indptr, indices, slot_of, n_known):  # noqa: D417
+    """Give every candidate a robot can try this tick a Q column at its node, if it has none.
+
+    The candidates at node ``u`` are its true out-neighbours and the plan hops of the robots
+    there, ``tables[plan[i, g], t, u]`` toward any target ``t`` of group ``g`` (home: group 0,
+    victim sites: group 1). A new candidate of ``u`` gets column ``n_known[u]`` (then counted).
+
+    Args:
+        node, plan: The robots' nodes and plan slots (``(N, 2)``, -1: none).
+        tables: ``(P, K, n)`` next-hop tables of the plan book.
+        indptr, indices: The true graph in CSR form.
+        slot_of: ``(n, n)`` the column of each (node, candidate), -1 for none; updated.
+        n_known: ``(n,)`` columns in use per node; updated.
+
+    Returns:
+        The most columns a node uses.
+    """
+    for u in range(indptr.shape[0] - 1):
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            if slot_of[u, v] < 0:
+                slot_of[u, v] = n_known[u]
+                n_known[u] += 1
+    n_targets = tables.shape[1]
+    for i in range(node.shape[0]):
+        u = node[i]
+        for t in range(n_targets):
+            p = plan[i, 1 if t > 0 else 0]
+            if p < 0:
+                continue
+            v = tables[p, t, u]
+            if v >= 0 and slot_of[u, v] < 0:
+                slot_of[u, v] = n_known[u]
+                n_known[u] += 1
+    most = 0
+    for u in range(n_known.shape[0]):
+        if n_known[u] > most:
+            most = n_known[u]
+    return most
 
 
 @njit
@@ -81,6 +125,7 @@ def rescue_q_tick(  # noqa: D417 (arguments described in groups)
     loop_guard,
     tick,
     q,
+    slot_of,
     xu,
     q_slot,
     q_epsilon,
@@ -115,8 +160,9 @@ def rescue_q_tick(  # noqa: D417 (arguments described in groups)
         locate_p, pickup_reward, retarget_p, failure_penalty: The swarm's rules.
         explore, random_fallback, loop_guard: The students' options.
         tick: The tick number.
-        q: ``(2, N, keys, candidates)`` the Q-values of the two q_choice nodes (return, explore),
-            updated in place.
+        q: ``(2, N, keys, columns)`` the Q-values of the two q_choice nodes (return, explore),
+            updated in place: ``q[b, robot, key, slot_of[node, candidate]]``.
+        slot_of: ``(n, n)`` each candidate's column at its node (:func:`register_candidates`).
         xu: ``(n_explore, 2, N)`` the XBT's exploration draws of this tick (read only where a
             q_choice explores: ``q_slot >= 0``).
         q_slot, q_epsilon, q_alpha: Per q_choice: its row in ``xu`` (-1: it does not explore), its
@@ -249,7 +295,12 @@ def rescue_q_tick(  # noqa: D417 (arguments described in groups)
                 v = cand[c]
                 if v > seen[branch, SEEN_CAND]:
                     seen[branch, SEEN_CAND] = v
-                values[c] = q[branch, i, key, v]
+                col = slot_of[here, v]
+                if col < 0:
+                    raise ValueError(
+                        "a q_choice candidate without a Q column (register_candidates)"
+                    )
+                values[c] = q[branch, i, key, col]
             if m > 0:
                 seen[branch, SEEN_ANY] = 1
             for c in range(lead + 1, m):  # insertion sort by decreasing Q; equal Q keep order
@@ -310,8 +361,9 @@ def rescue_q_tick(  # noqa: D417 (arguments described in groups)
                             after = d_dst
                     got = -step + before - after
                     moved = True
-                old = q[branch, i, key, dst]
-                q[branch, i, key, dst] = old + alpha * ((0.0 + got) - old)
+                col = slot_of[here, dst]
+                old = q[branch, i, key, col]
+                q[branch, i, key, col] = old + alpha * ((0.0 + got) - old)
                 tries = got if c == 0 else tries + got
                 if moved:
                     break

@@ -10,6 +10,11 @@ load), so their figures stand side by side:
   swarms), recorded: what ``edlc simulate -s paper-catastrophic -t oracle,dp-red,dp-black`` does.
 * ``1000x2000``: 1000 robots on 2000 nodes (``graph.p_add`` 0.01: about 42k edges), 10 episodes,
   unrecorded.
+* ``large``: the ``large`` preset (10,000 robots on 10,000 nodes at 20 edges per node, 500 sites,
+  one DP teacher), unrecorded and recorded, 10 episodes. ``plan_seconds`` is the time spent in the
+  DP teacher's ``compute_plan`` during the episodes (one reverse Dijkstra per target, once per
+  episode), ``plan_seconds_per_episode`` its mean per episode and ``plan_share_of_episodes`` its
+  share of ``wall_seconds``; ``setup_seconds`` includes the first plan.
 * ``cli``: ``edlc simulate -s small`` in a fresh process with an empty numba cache (cold:
   compiling) and again (warm: the cache), wall time of the whole command.
 
@@ -17,13 +22,14 @@ load), so their figures stand side by side:
 world); ``setup_seconds`` is the rest (graph generation, teacher maps, first plans).
 
 Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--profile EPISODES]``. ``--quick`` runs
-10 paper-static episodes and 2 of the others; ``--profile N`` instead profiles (cProfile) the
-recorded paper-static run with the compiled engine for N episodes and prints the top functions by
-own time and by cumulative time. The last line is JSON.
+10 paper-static episodes, 2 of the others and 1 of ``large`` at 50 ticks; ``--profile N`` instead
+profiles (cProfile) the recorded paper-static run with the compiled engine for N episodes and
+prints the top functions by own time and by cumulative time. The last line is JSON.
 """
 
 from __future__ import annotations
 
+import contextlib
 import cProfile
 import io
 import json
@@ -33,11 +39,33 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import edlc.teachers.dp
 from edlc.experiment import RunConfig, run
 from edlc.sim.scenario import load_scenario
+
+
+@contextlib.contextmanager
+def _timed_plans() -> Iterator[list[float]]:
+    """Collect the seconds of every ``compute_plan`` call of the DP teachers meanwhile."""
+    original = edlc.teachers.dp.compute_plan
+    seconds: list[float] = []
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        started = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            seconds.append(time.perf_counter() - started)
+
+    edlc.teachers.dp.compute_plan = timed
+    try:
+        yield seconds
+    finally:
+        edlc.teachers.dp.compute_plan = original
 
 
 def _case(
@@ -50,13 +78,14 @@ def _case(
 ) -> dict[str, Any]:
     sc = load_scenario(preset, overrides)
     config = RunConfig(scenario=sc, teachers=teachers, engine=engine)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, _timed_plans() as plans:
         out = Path(tmp) / "run.mcap" if recorded else None
         started = time.perf_counter()
         result = run(config, out)
         total = time.perf_counter() - started
         size = out.stat().st_size if out is not None else 0
     ticks = result.ticks
+    in_episodes = plans[1:]  # the first plan is made while building the teachers (setup)
     row = {
         "case": name,
         "engine": engine,
@@ -76,6 +105,12 @@ def _case(
     }
     if "graph.p_add" in overrides:
         row["p_add"] = overrides["graph.p_add"]
+    if sc.graph.degree is not None:
+        row["degree"] = sc.graph.degree
+        row["plans"] = len(in_episodes)
+        row["plan_seconds"] = round(sum(in_episodes), 3)
+        row["plan_seconds_per_episode"] = round(sum(in_episodes) / sc.episodes, 3)
+        row["plan_share_of_episodes"] = round(sum(in_episodes) / result.wall_seconds, 3)
     return row
 
 
@@ -137,12 +172,15 @@ def main(argv: list[str]) -> None:
     static = {"episodes": 10 if quick else 100}
     catastrophic = {"episodes": 30 if quick else 100}
     big = {"nodes": 2000, "robots": 1000, "episodes": 2 if quick else 10, "graph.p_add": 0.01}
+    large: dict[str, Any] = {"episodes": 1, "ticks": 50} if quick else {}
     three = ("oracle", "dp-red", "dp-black")
     cases: list[tuple[str, str, dict[str, Any], bool, tuple[str, ...]]] = [
         ("paper-static", "paper-static", static, False, ("dp",)),
         ("paper-static", "paper-static", static, True, ("dp",)),
         ("paper-catastrophic-3", "paper-catastrophic", catastrophic, True, three),
         ("1000x2000", "paper-static", big, False, ("dp",)),
+        ("large", "large", large, False, ("dp",)),
+        ("large", "large", large, True, ("dp",)),
     ]
     run(RunConfig(scenario=load_scenario("small", {"episodes": 1})), None)  # compile first
     rows = []
@@ -155,7 +193,8 @@ def main(argv: list[str]) -> None:
                 f"{row['robots']:>5} robots x {row['ticks']:>6} ticks in "
                 f"{row['wall_seconds']:8.2f} s (+{row['setup_seconds']:.2f} s setup) = "
                 f"{row['robot_ticks_per_s']:>10,} robot-ticks/s, {row['us_per_tick']:>9,.1f} "
-                f"us/tick, mcap {row['mcap_mb']} MB",
+                f"us/tick, mcap {row['mcap_mb']} MB"
+                + (f", plans {row['plan_seconds']:.2f} s" if "plan_seconds" in row else ""),
                 flush=True,
             )
     summary: dict[str, Any] = {}
@@ -170,6 +209,10 @@ def main(argv: list[str]) -> None:
             "robots_1000_nodes_2000_robot_ticks_per_s": by[("1000x2000", False)][
                 "robot_ticks_per_s"
             ],
+            "large_robot_ticks_per_s": by[("large", False)]["robot_ticks_per_s"],
+            "large_recorded_robot_ticks_per_s": by[("large", True)]["robot_ticks_per_s"],
+            "large_plan_seconds_per_episode": by[("large", False)]["plan_seconds_per_episode"],
+            "large_plan_share_of_episodes": by[("large", False)]["plan_share_of_episodes"],
         }
     summary["speedup_paper_static_recorded"] = round(
         summary["batched"]["paper_static_recorded_seconds"]

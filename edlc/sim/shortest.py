@@ -19,8 +19,10 @@ another, and this module's kernel computes the same numbers, bit for bit, with l
   releases the GIL), which changes nothing in the results.
 
 Small problems (fewer than :data:`KERNEL_MIN_WORK` target x edge steps) and runs without numba
-(``EDLC_NO_JIT=1``) call scipy directly. Only ``+`` and comparisons touch the costs (the same bits
-on every CPU).
+(``EDLC_NO_JIT=1``) call scipy directly. The last large result is kept: asked again for the same
+graph object (graphs are immutable) and targets, e.g. by a DP teacher that received no samples
+or by teachers sharing one map, :func:`reverse_dijkstra` returns copies of it. Only ``+`` and
+comparisons touch the costs (the same bits on every CPU).
 """
 
 from __future__ import annotations
@@ -44,6 +46,9 @@ MAX_THREADS = 4
 
 _ROWS_PER_THREAD = 16  # fewer rows than this per thread: not worth a thread
 
+_last: tuple[NavGraph, bytes, np.ndarray, np.ndarray] | None = None
+"""The last kernel result: (graph, targets as bytes, dist, pred); callers get copies."""
+
 
 def reverse_dijkstra(
     graph: NavGraph, targets: np.ndarray, *, use_kernel: bool | None = None
@@ -60,11 +65,22 @@ def reverse_dijkstra(
         ``(K, n)`` successors (-1: no path, and at the target itself), as scipy computes them.
     """
     targets = np.asarray(targets, dtype=np.int64).reshape(-1)
-    k, n = targets.size, graph.n_nodes
     if use_kernel is None:
-        use_kernel = k * max(graph.n_edges, 1) >= KERNEL_MIN_WORK
+        use_kernel = targets.size * max(graph.n_edges, 1) >= KERNEL_MIN_WORK
     if not (use_kernel and JIT):
         return _scipy(graph, targets)
+    global _last
+    last = _last  # one tuple, replaced whole: safe to read from any thread
+    if last is not None and last[0] is graph and last[1] == targets.tobytes():
+        return last[2].copy(), last[3].copy()
+    dist, pred = _kernel(graph, targets)
+    _last = (graph, targets.tobytes(), dist.copy(), pred.copy())
+    return dist, pred
+
+
+def _kernel(graph: NavGraph, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled Dijkstra, rows split over threads."""
+    k, n = targets.size, graph.n_nodes
     indptr, tails, costs = _reversed(graph)
     dist = np.empty((k, n), dtype=np.float64)
     pred = np.empty((k, n), dtype=np.int32)

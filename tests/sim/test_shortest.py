@@ -75,3 +75,16 @@ def test_compute_plan_is_the_same_with_either_path(monkeypatch):
         monkeypatch.setattr(shortest, "KERNEL_MIN_WORK", work)
         plans.append(compute_plan(world, teacher="dp"))
     assert plans[0].digest() == plans[1].digest()
+
+
+def test_the_same_graph_again_returns_copies_of_the_last_result():
+    graph = generate_graph(80, np.random.default_rng(2), degree=8)
+    targets = np.arange(10)
+    dist, pred = reverse_dijkstra(graph, targets, use_kernel=True)
+    dist[:] = -1.0  # the caller owns what it gets
+    pred[:] = 7
+    again = reverse_dijkstra(graph, targets, use_kernel=True)
+    fresh = reverse_dijkstra(graph, targets, use_kernel=False)
+    assert np.array_equal(again[0], fresh[0]) and np.array_equal(again[1], fresh[1])
+    other = reverse_dijkstra(graph, targets[:5], use_kernel=True)
+    assert np.array_equal(other[0], fresh[0][:5])

@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from edlc.codes import RewardKind
 from edlc.experiment.config import EpisodeResult, RunConfig, RunResult
 from edlc.experiment.parts import Step, Swarm, build_parts
 from edlc.experiment.recording import RunRecorder
+from edlc.experiment.tally import tally_tick
 from edlc.sim.rescue.arrays import group_of
 from edlc.teachers.base import TeacherSource
 
@@ -33,9 +33,6 @@ SNAPSHOTS_PER_RUN = 12
 restores the nearest one and re-simulates at most that many episodes (a 100-episode paper run:
 13 snapshots, every 8 episodes, about 7% of the file)."""
 
-_MOVE, _DROPOFF, _FAILURE = int(RewardKind.MOVE), int(RewardKind.DROPOFF), int(RewardKind.FAILURE)
-"""The codes as plain ints: an IntEnum member lookup costs two Python calls on every tick."""
-
 
 def _deciding(swarm: Swarm) -> np.ndarray:
     """Each robot's deciding teacher (local index, ``-1``: none): the plan of its target group."""
@@ -50,16 +47,12 @@ def _step(swarm: Swarm, tick: int) -> Step:
     swarm.ticker.tick(robots)
     reward = robots.arrays.reward  # the real reward (an RL(Q) tree's own reward is shaped)
     swarm.world.after_tick(robots)
-    deciding = _deciding(swarm)
-    local = deciding + 1  # 0 = no teacher yet
-    swarm.ep_reward += np.bincount(local, weights=reward, minlength=swarm.ep_reward.size)
     robot, kind, value = robots.events.arrays()
-    if robot.size:
-        special = kind != _MOVE
-        if special.any():
-            who, k, n = local[robot[special]], kind[special], swarm.ep_reward.size
-            swarm.ep_deliveries += np.bincount(who[k == _DROPOFF], minlength=n)
-            swarm.ep_failures += np.bincount(who[k == _FAILURE], minlength=n)
+    arrays = robots.arrays
+    deciding = tally_tick(
+        arrays.teacher, arrays.target, reward, robot, kind, swarm.ep_reward,
+        swarm.ep_deliveries, swarm.ep_failures, swarm.tally_scratch,
+    )  # fmt: skip
     return Step(reward, deciding, swarm.global_teacher[deciding], robot, kind, value)
 
 

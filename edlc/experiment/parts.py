@@ -112,6 +112,7 @@ class Swarm:
         self.ep_reward = np.zeros(n_t + 1)
         self.ep_deliveries = np.zeros(n_t + 1, np.int64)
         self.ep_failures = np.zeros(n_t + 1, np.int64)
+        self.tally_scratch = np.zeros(n_t + 1)  # the tick's reward per deciding teacher
 
     def reset_episode(self) -> None:
         """Zero the episode counters."""

@@ -50,6 +50,9 @@ class RunRecorder:
         self.parts = parts
         self.snapshot_every = snapshot_every
         self._serials: dict[int, NavGraph] = {}
+        self._targets: np.ndarray | None = None  # the world's targets that _target_nodes is of
+        self._target_nodes = np.full(1, -1, np.int32)
+        self._robot_addresses: list[str] = []
 
     def attach(self) -> None:
         """Write the run's attachments (scenario, design, teacher artifacts) and the first graph."""
@@ -113,20 +116,28 @@ class RunRecorder:
                 model_error=float(teacher.model_error),
             )
 
+    def _target_node(self, target: np.ndarray) -> np.ndarray:
+        """The node of each robot's target (``-1``: none), by one lookup.
+
+        The table is the world's targets and a last entry ``-1``, which target ``-1`` finds.
+        """
+        targets = self.parts.world.targets
+        if self._targets is not targets:
+            self._targets = targets
+            self._target_nodes = np.append(targets, -1).astype(np.int32)
+        return self._target_nodes.take(target)
+
     def tick(self, swarm: Swarm, step: Step, tick: int, episode: int) -> None:
         """Every per-tick topic of one swarm, in the order of the file."""
         rec, s, robots, world = self.rec, swarm.index, swarm.robots, swarm.world
         arrays = robots.arrays
-        run_world = self.parts.world
-        target = arrays.target
-        targets = np.where(target >= 0, run_world.targets[np.maximum(target, 0)], -1)
         x, y, heading = world.positions(robots)
-        continuous = world is not run_world
+        continuous = world is not self.parts.world
         rec.swarm_state(
             tick,
             episode=episode,
             node=arrays.node,
-            target=targets,
+            target=self._target_node(arrays.target),
             carrying=arrays.carrying,
             teacher=step.teacher,
             reward=step.reward,
@@ -158,27 +169,36 @@ class RunRecorder:
                 swarm=s,
             )
 
+    def _robot_address(self, robot: int) -> str:
+        """``robot/<r>`` (made once per robot number)."""
+        addresses = self._robot_addresses
+        while len(addresses) <= robot:
+            addresses.append(f"robot/{len(addresses)}")
+        return addresses[robot]
+
     def _messages(self, swarm: Swarm, tick: int, episode: int) -> None:
         log = swarm.school.messages
-        names = self.parts.teacher_names
-        robots = [f"robot/{r}" for r in log.robot]
-        teachers = [f"teacher/{names[swarm.global_teacher[t]]}" for t in log.teacher]
-        to_teacher = [k != _PLAN for k in log.kind]
-        pairs = list(zip(robots, teachers, to_teacher, strict=True))
+        names, to_global = self.parts.teacher_names, swarm.global_teacher
+        sender: list[str] = []
+        receiver: list[str] = []
+        for kind, r, t in zip(log.kind, log.robot, log.teacher, strict=True):
+            robot, teacher = self._robot_address(r), f"teacher/{names[to_global[t]]}"
+            sender.append(teacher if kind == _PLAN else robot)
+            receiver.append(robot if kind == _PLAN else teacher)
         self.rec.messages(
             tick,
             episode=episode,
             kind=np.array(log.kind, np.int32),
-            sender=[r if up else t for r, t, up in pairs],
-            receiver=[t if up else r for r, t, up in pairs],
-            entries=np.array(log.entries, np.int64),
-            corrupted=np.array(log.corrupted, np.int64),
-            dropped=np.array(log.dropped, np.int64),
-            expected_reward=np.array(log.expected_reward),
-            epsilon=np.array(log.epsilon),
-            samples=np.array(log.samples, np.int64),
-            accepted=np.array(log.accepted, bool),
-            node=list(log.node),
+            sender=sender,
+            receiver=receiver,
+            entries=log.entries,
+            corrupted=log.corrupted,
+            dropped=log.dropped,
+            expected_reward=log.expected_reward,
+            epsilon=log.epsilon,
+            samples=log.samples,
+            accepted=log.accepted,
+            node=log.node,
             swarm=swarm.index,
         )
 
@@ -190,7 +210,8 @@ class RunRecorder:
             handed.setdefault(t, []).append(part)
         names = self.parts.teacher_names
         for t in sorted(handed):
-            batch = Samples.concat(handed[t])
+            parts = handed[t]
+            batch = parts[0] if len(parts) == 1 else Samples.concat(parts)
             self.rec.samples(
                 tick,
                 episode=episode,

@@ -32,6 +32,11 @@ _MESSAGE_COLUMNS = (
 )  # fmt: skip
 
 
+def _python(column: Any) -> list[Any]:
+    """A column as Python numbers (a list as it is: the field encoders call ``int``/``float``)."""
+    return column if type(column) is list else np.asarray(column).tolist()
+
+
 class LearningWriters(WriterBase):
     """Typed write methods of the teacher and XBT topics (mixed into :class:`Recorder`)."""
 
@@ -89,8 +94,8 @@ class LearningWriters(WriterBase):
             codes,
             sender,
             receiver,
-            *(np.asarray(c).tolist() for c in numbers),
-            np.asarray(accepted).tolist(),
+            *(_python(c) for c in numbers),
+            _python(accepted),
             nodes,
             strict=True,
         )

@@ -16,8 +16,11 @@ The results are the batched evaluator's, which ticks the home branch of every ro
 before any robot's later branches: nothing a robot does after home depends on another robot, nor
 on the trust that the deliveries change (read only at the next visits).
 
-:func:`compiled_support` says why a run cannot use it (another design, a world whose moves take
-several ticks, a recorded XBT trace); ``auto`` then picks the batched or reference engine.
+:func:`compiled_support` says why a run cannot use it (a design other than the bundled ``rescue``
+and ``rescue-q``, ``rescue-q`` in the physics world, a recorded XBT trace); ``auto`` then picks the
+batched or reference engine. The physics world has its own compiled engine
+(:mod:`~edlc.sim.rescue.compiled_physics`), and so has the RL(Q) design
+(:mod:`~edlc.sim.rescue.compiled_q`).
 """
 
 from __future__ import annotations

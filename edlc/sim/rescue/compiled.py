@@ -109,6 +109,7 @@ class CompiledRescue:
         self._graph: NavGraph | None = None
         self._per_robot = 0
         self._cand = np.zeros(1, np.int64)
+        self._cand_edge = np.zeros(1, np.int64)
         self._events = (np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64))
 
     def _fit(self, graph: NavGraph) -> None:
@@ -117,6 +118,7 @@ class CompiledRescue:
         degree = int(graph.out_degree().max()) if graph.n_nodes else 0
         self._per_robot = max_events_per_robot(degree)
         self._cand = np.zeros(degree + 1, np.int64)
+        self._cand_edge = np.zeros(degree + 1, np.int64)
         size = self.n_agents * self._per_robot
         self._events = (np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
 
@@ -146,7 +148,8 @@ class CompiledRescue:
             ctx.pickup_reward, ctx.dropoff_reward, ctx.retarget_p, ctx.failure_penalty,
             ctx.explore, ctx.random_fallback, ctx.loop_guard, ctx.tick, samples.count,
             samples.tick, samples.src, samples.dst, samples.cost, samples.failed,
-            samples.teacher, ev_robot, ev_kind, ev_value, status, self._cand, self._dropped,
+            samples.teacher, ev_robot, ev_kind, ev_value, status, self._cand, self._cand_edge,
+            self._dropped,
         )  # fmt: skip
         if n_dropped and not ctx.is_virtual:  # drop_off's judgement of the teachers followed
             school.delivered(self._dropped[:n_dropped], arrays)

@@ -84,6 +84,7 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
     ev_value,
     status,
     cand,
+    cand_edge,
     dropped,
 ):
     """Tick the rescue tree of every robot, its home visit done (by the school, before the call).
@@ -105,7 +106,7 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
         s_count, s_tick, s_src, s_dst, s_cost, s_failed, s_teacher: The sample buffer.
         ev_robot, ev_kind, ev_value: Output: the reward events, in robot order.
         status: Output: each robot's tree status.
-        cand: Scratch, at least ``max_degree + 1`` entries.
+        cand, cand_edge: Scratch, at least ``max_degree + 1`` entries each.
         dropped: Output: the robots that delivered a victim, in order.
 
     Returns:
@@ -187,21 +188,25 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
             start, end = indptr[here], indptr[here + 1]
             m = 0
             fake = False
+            # (cand_edge: each candidate's edge out of `here`, -1 for a hop that is not one)
             if hop >= 0:
                 cand[0] = hop
+                cand_edge[0] = -1
                 m = 1
-                found = False
                 for e in range(start, end):
                     v = indices[e]
                     if v == hop:
-                        found = True
+                        if cand_edge[0] < 0:  # the first such edge, as go's lookup finds it
+                            cand_edge[0] = e
                     else:
                         cand[m] = v
+                        cand_edge[m] = e
                         m += 1
-                fake = not found
+                fake = cand_edge[0] < 0
             else:
                 for e in range(start, end):
                     cand[m] = indices[e]
+                    cand_edge[m] = e
                     m += 1
             real = m - 1 if fake else m
             forced = (loop or fake) if random_fallback else loop
@@ -213,19 +218,15 @@ def rescue_tick(  # noqa: D417 (arguments described in groups)
                 other = int(u[_EXPLORE_PICK, i] * real)
                 a = 1 if fake else 0
                 b = a + (other if other < real - 1 else real - 1)
-                swap = cand[a]
-                cand[a] = cand[b]
-                cand[b] = swap
+                swap, swap_edge = cand[a], cand_edge[a]
+                cand[a], cand_edge[a] = cand[b], cand_edge[b]
+                cand[b], cand_edge[b] = swap, swap_edge
             # go, candidate by candidate: cross the edge if it exists, else a failure sample
             moved = False
             for c in range(m):
                 dst = cand[c]
-                src = node[i]
-                edge = -1
-                for e in range(indptr[src], indptr[src + 1]):
-                    if indices[e] == dst:
-                        edge = e
-                        break
+                src = here  # the robot is still there: a move ends the loop
+                edge = cand_edge[c]
                 s = s_count[i]
                 s_tick[i, s] = tick
                 s_src[i, s] = src

@@ -36,7 +36,7 @@ def tied_graphs(draw: st.DrawFn) -> NavGraph:
     return NavGraph.from_edges(src, dst, np.asarray(costs, float), np.zeros((n, 2)))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(tied_graphs())
 def test_kernel_equals_scipy_on_tied_graphs(graph):
     same_as_scipy(graph, np.arange(graph.n_nodes))

@@ -186,6 +186,7 @@ class School:
         self._u = np.zeros((1 + GROUPS, n_students))  # [0]: accept, [1:]: choice per group
         # Kernel outputs: offers (robot, teacher, groups bit mask, accepted), observations.
         self._where = np.full(n_students, -1, np.int64)  # scratch of note_reports
+        self._owned = np.zeros(n_t, np.int64)  # samples per teacher of a visit
         room = n_students * max(GROUPS, n_t)
         self._offers = (np.zeros(room, np.int64), np.zeros(room, np.int64))
         self._offer_groups = np.zeros(room, np.int64)
@@ -300,7 +301,8 @@ class School:
         """
         robots = np.asarray(robots, np.int64)
         reports = self._hand_in(robots, samples, owner, arrays) if len(samples) else None
-        adverts = [teacher.advertise() for teacher in self.teachers]
+        single = len(self.teachers) == 1  # nothing to choose: no advertisement needed yet
+        adverts = None if single else [teacher.advertise() for teacher in self.teachers]
         offer_robot, offer_teacher = self._offers
         n = choose_offers(
             robots, self._u, self.trust, self._rates(adverts), self.source, self.current,
@@ -324,6 +326,8 @@ class School:
             strict=True,
         )
         pending = next(offers, None)
+        if adverts is None:
+            adverts = [teacher.advertise() for teacher in self.teachers]
         reported = zip(at.tolist(), teacher.tolist(), reports[at, teacher].tolist(), strict=True)
         report = next(reported, None)
         for i, r in enumerate(robots.tolist()):
@@ -346,18 +350,16 @@ class School:
         """
         n_t = len(self.teachers)
         reports = np.zeros((robots.size, n_t), np.int64)
+        owned = self._owned
         note_reports(
             robots, samples.robot, np.asarray(owner, np.int32), arrays.teacher, arrays.plan,
             self.book.promises, self.used, self.promised, self.report_all, self._where, reports,
+            owned,
         )  # fmt: skip
-        for t, teacher in enumerate(self.teachers):
-            mine = None if self.report_all else owner == t
-            if mine is None or mine.all():
-                batch = samples
-            elif mine.any():
-                batch = samples.select(mine)
-            else:
+        for t, (teacher, count) in enumerate(zip(self.teachers, owned.tolist(), strict=True)):
+            if count == 0:
                 continue
+            batch = samples if count == len(samples) else samples.select(owner == t)
             teacher.learn(batch)
             self.handed.append((t, batch))
         return reports

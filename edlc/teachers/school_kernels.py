@@ -96,7 +96,18 @@ def pick_teacher(trust_row, rates, u):
 
 @njit
 def note_reports(  # noqa: D417 - arguments described in groups
-    robots, s_robot, owner, teacher, plan, promises, used, promised, report_all, where, reports
+    robots,
+    s_robot,
+    owner,
+    teacher,
+    plan,
+    promises,
+    used,
+    promised,
+    report_all,
+    where,
+    reports,
+    owned,
 ):
     """Note whose decisions the handed-in samples followed; count each visitor's reports.
 
@@ -114,12 +125,17 @@ def note_reports(  # noqa: D417 - arguments described in groups
         report_all: Every sample goes to every teacher.
         where: int64 ``(N,)`` all -1 (scratch; left all -1).
         reports: int64 ``(len(robots), T)`` zeros; the counts are added here.
+        owned: int64 ``(T,)`` output: how many of the samples go to each teacher.
     """
+    n_t = reports.shape[1]
+    for u in range(n_t):
+        owned[u] = s_robot.size if report_all else 0
     for i in range(robots.size):
         where[robots[i]] = i
-    n_t = reports.shape[1]
     for j in range(s_robot.size):
         r, t = s_robot[j], owner[j]
+        if t >= 0 and not report_all:
+            owned[t] += 1
         if t >= 0:
             for g in range(teacher.shape[1]):
                 if teacher[r, g] == t:

@@ -58,6 +58,8 @@ _CHUNK_HEAD = struct.Struct("<BQQQQI")
 """Opcode, record length, start time, end time, uncompressed size and CRC (then the compression
 name, the data length and the data)."""
 _FOOTER_CRC_HEAD = struct.Struct("<BQQQ")
+_IN_FLIGHT = 2
+"""Background jobs (chunks, attachments) running at most at once: memory stays bounded."""
 
 
 def _compress(kind: CompressionType, data: bytes) -> tuple[str, bytes]:
@@ -113,6 +115,8 @@ class _Background:
             self._result = self._produce()
         except BaseException as exc:  # handed to the caller in finish()
             self._error = exc
+        finally:
+            del self._produce  # and with it its input (a chunk's raw bytes)
 
     def finish(self) -> None:
         """Wait for the value and write it (re-raising what the thread raised)."""
@@ -248,9 +252,13 @@ class ChunkedWriter:
         if buffer.tell() > self._chunk_size:
             self._close_chunk(self._background)
 
-    def _write_pending(self) -> None:
-        """Write what the background threads produced (before anything else is written)."""
-        while self._pending:
+    def _write_pending(self, keep: int = 0) -> None:
+        """Write what the background threads produced (before anything else is written).
+
+        Args:
+            keep: Leave the newest ``keep`` jobs running (the older ones are waited for).
+        """
+        while len(self._pending) > keep:
             self._pending.pop(0).finish()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -307,6 +315,7 @@ class ChunkedWriter:
             self._write_attachment(create_time, log_time, name, media_type, data)
 
         if self._background:
+            self._write_pending(keep=_IN_FLIGHT - 1)
             self._pending.append(_Background(produce, write))
         else:
             self.add_attachment(create_time, log_time, name, media_type, produce())
@@ -324,7 +333,7 @@ class ChunkedWriter:
         if not chunk.messages:
             return
         raw = chunk.buffer.getvalue()
-        times, indexes = (chunk.start_time, chunk.end_time), chunk.indexes
+        size, times, indexes = len(raw), (chunk.start_time, chunk.end_time), chunk.indexes
         chunk.reset()
         kind = self._compression
 
@@ -332,9 +341,10 @@ class ChunkedWriter:
             return (*_compress(kind, raw), zlib.crc32(raw))
 
         def write(result: tuple[str, bytes, int]) -> None:
-            self._write_chunk(raw, times, indexes, *result)
+            self._write_chunk(size, times, indexes, *result)
 
         if background and kind != CompressionType.NONE:
+            self._write_pending(keep=_IN_FLIGHT - 1)
             self._pending.append(_Background(produce, write))
         else:
             self._write_pending()
@@ -342,7 +352,7 @@ class ChunkedWriter:
 
     def _write_chunk(
         self,
-        raw: bytes,
+        size: int,
         times: tuple[int, int],
         indexes: dict[int, list[int]],
         compression: str,
@@ -352,7 +362,7 @@ class ChunkedWriter:
         """Write a Chunk record and its Message Index records; remember its Chunk Index."""
         stream = self._stream
         chunk_start = stream.tell()
-        record = _chunk_record(compression, data, *times, len(raw), crc)
+        record = _chunk_record(compression, data, *times, size, crc)
         chunk_length = sum(len(part) for part in record)
         index_start = chunk_start + chunk_length
         offsets: dict[int, int] = {}
@@ -375,7 +385,7 @@ class ChunkedWriter:
                 message_index_length=length,
                 compression=compression,
                 compressed_size=len(data),
-                uncompressed_size=len(raw),
+                uncompressed_size=size,
             )
         )
 

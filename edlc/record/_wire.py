@@ -81,9 +81,13 @@ Encoder = Callable[[list[bytes], Any], None]
 
 
 def _varint_field(tag: bytes) -> Encoder:
+    small = [tag + _SMALL_VARINTS[v] for v in range(128)]  # the whole field, for values < 128
+
     def enc(parts: list[bytes], value: Any) -> None:
         v = int(value)
-        if v:
+        if 0 < v < 128:
+            parts.append(small[v])
+        elif v:
             parts += (tag, encode_varint(v))
 
     return enc
@@ -96,13 +100,13 @@ def _float_field(tag: bytes, fmt: str) -> Encoder:
     def enc(parts: list[bytes], value: Any) -> None:
         raw = pack(float(value))
         if raw != zero:  # proto3 skips +0.0 only (-0.0 differs bitwise and is written)
-            parts += (tag, raw)
+            parts.append(tag + raw)
 
     return enc
 
 
-_STRING_CACHE_SIZE = 4096
-"""Distinct short strings remembered per string field (the cache is emptied when it is full)."""
+_CACHE_SIZE = 4096
+"""Entries of a field encoder's cache (short strings, array lengths); emptied when full."""
 
 
 def _string_bytes(tag: bytes, value: Any) -> bytes:
@@ -117,7 +121,7 @@ def _string_field(tag: bytes) -> Encoder:
     def cached(value: str) -> bytes:
         field = cache.get(value)
         if field is None:
-            if len(cache) >= _STRING_CACHE_SIZE:
+            if len(cache) >= _CACHE_SIZE:
                 cache.clear()
             field = cache[value] = _string_bytes(tag, value)
         return field
@@ -142,14 +146,21 @@ def _message_field(tag: bytes) -> Encoder:
 
 def _packed_fixed(tag: bytes, dtype: np.dtype) -> Encoder:
     """A packed array of ``dtype`` (also used for bools: ``dtype`` bool, one byte each)."""
+    heads: dict[int, bytes] = {}  # byte length -> tag and length (arrays keep their size)
 
     def enc(parts: list[bytes], value: Any) -> None:
         if type(value) is np.ndarray and value.dtype is dtype:  # builtin dtypes are singletons
             raw = value.tobytes()  # any layout: the elements in order
         else:
             raw = np.ascontiguousarray(value, dtype=dtype).tobytes()
-        if raw:
-            parts += (tag, encode_varint(len(raw)), raw)
+        n = len(raw)
+        if n:
+            head = heads.get(n)
+            if head is None:
+                if len(heads) >= _CACHE_SIZE:
+                    heads.clear()
+                head = heads[n] = tag + encode_varint(n)
+            parts += (head, raw)
 
     return enc
 
@@ -223,6 +234,19 @@ def _field_encoder(field: FieldDescriptor) -> Encoder:
     raise TypeError(f"unsupported field type {t} of {field.full_name}")
 
 
+def _falsy_is_unset(field: FieldDescriptor) -> bool:
+    """Whether a falsy value (0, False, "") of the field is written as nothing.
+
+    True for singular integers, bools, enums and strings; not for floats (-0.0 is written) nor
+    for sub-messages (an empty one is set).
+    """
+    return not field.is_repeated and field.type not in (
+        FieldDescriptor.TYPE_DOUBLE,
+        FieldDescriptor.TYPE_FLOAT,
+        FieldDescriptor.TYPE_MESSAGE,
+    )
+
+
 class MessageEncoder:
     """Encodes one message type from a mapping of field name -> value (numpy arrays for arrays).
 
@@ -241,6 +265,7 @@ class MessageEncoder:
         self._encoders: tuple[tuple[str, Encoder], ...] = tuple(
             (f.name, _field_encoder(f)) for f in fields
         )
+        self._falsy_unset = tuple(_falsy_is_unset(f) for f in fields)
 
     def positional(self, *names: str) -> Callable[..., bytes]:
         """An encoder of just the fields ``names`` from positional values (``None``: not set).
@@ -257,12 +282,15 @@ class MessageEncoder:
         if order != sorted(set(order)):
             raise InvalidRecordError(f"fields {names} are not in field-number order")
         encoders = tuple(self._encoders[i][1] for i in order)
+        # A falsy value of these fields is written as nothing: no need to call their encoder.
+        falsy_unset = tuple(self._falsy_unset[i] for i in order)
 
         def encode(*values: Any) -> bytes:
             parts: list[bytes] = []
-            for enc, value in zip(encoders, values, strict=True):
-                if value is not None:
-                    enc(parts, value)
+            for enc, unset, value in zip(encoders, falsy_unset, values, strict=True):
+                if value is None or (unset and not value):
+                    continue
+                enc(parts, value)
             return b"".join(parts)
 
         return encode

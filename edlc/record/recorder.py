@@ -136,6 +136,7 @@ class Recorder(TopicWriters, LearningWriters):
         self._fsync = fsync
         self._episode: int | None = None
         self._last_flush_tick = 0
+        self._unflushed = False  # messages written since the last flush
         self._last_tick = -1
         self._trace_tables: dict[tuple[str, ...], bytes] = {}
         self.closed = False
@@ -203,7 +204,7 @@ class Recorder(TopicWriters, LearningWriters):
         if tick < 0:
             raise InvalidRecordError(f"tick must be >= 0, got {tick}")
         if episode is not None and episode != self._episode and self._flush_on_episode:
-            if self._episode is not None:
+            if self._episode is not None and self._unflushed:  # else: nothing a flush would write
                 self.flush()
             self._episode = episode
         entry = self._channels.get(topic)
@@ -215,6 +216,7 @@ class Recorder(TopicWriters, LearningWriters):
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
         self._writer.add_message(channel_id, ns, data, ns, seq)
+        self._unflushed = True
         if tick > self._last_tick:
             self._last_tick = tick
         if self._flush_every is not None and tick - self._last_flush_tick >= self._flush_every:
@@ -228,6 +230,7 @@ class Recorder(TopicWriters, LearningWriters):
         if self._fsync:
             os.fsync(self._stream.fileno())
         self._last_flush_tick = max(self._last_tick, 0)
+        self._unflushed = False
 
     def close(self, error: str | None = None) -> None:
         """Write the summary and index (a complete file) and close it. Safe to call twice.

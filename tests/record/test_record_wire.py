@@ -127,3 +127,21 @@ def test_point_cloud_matches_generated(ns: int, xs: list[float], with_z: bool) -
         for i, n in enumerate("xyz")
     )
     assert encode_point_cloud(ns, x, y, z) == ref.SerializeToString()
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_positional_encoder_matches_serialize(data: st.DataObject) -> None:
+    """``positional`` (the per-tick topics' encoders) gives the bytes of ``encode``, zeros and
+    negative zeros included."""
+    classes = sorted((*S.OWN_SCHEMAS.values(), S.TeacherMessage), key=lambda c: c.__name__)
+    cls = data.draw(st.sampled_from(classes))
+    values = data.draw(_values(cls.DESCRIPTOR))
+    if data.draw(st.booleans()):  # zeros everywhere a zero is possible
+        values = {k: [] if isinstance(v, list) else type(v)() for k, v in values.items()}
+        values.update({k: -0.0 for k, v in values.items() if isinstance(v, float)})
+    enc = MessageEncoder(cls.DESCRIPTOR)
+    arrays = _to_numpy(cls.DESCRIPTOR, values)
+    positional = enc.positional(*enc.names)
+    got = positional(*(arrays.get(name) for name in enc.names))
+    assert got == enc.encode(arrays) == _build(cls, values).SerializeToString()

@@ -133,7 +133,7 @@ class CompiledRescue:
         status = self._status
         home = np.flatnonzero(arrays.node == graph.home)
         if home.size:
-            ctx.home_visit(home)  # the school's part of the home branch; drop-offs follow below
+            ctx.visit_home(home)  # the school's part of the home branch; drop-offs follow below
         samples = ctx.samples
         needed = int(samples.count.max()) + self._per_robot
         if needed > samples.capacity:

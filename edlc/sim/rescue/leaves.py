@@ -249,11 +249,15 @@ class RescueSwarm:
 
     def home_visit(self, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Hand in the samples and take a plan from the teachers at home."""
+        self.visit_home(agents)
+        return np.full(agents.size, _OK), np.zeros(agents.size)
+
+    def visit_home(self, agents: np.ndarray) -> None:
+        """What ``home_visit`` does, without its XBT result (the compiled engines call it)."""
         self.arrays.activity[agents] = Activity.HOME
         if not self.is_virtual:
             samples, owner = self.samples.take(agents)
             self.school.visit(agents, samples, owner, self.arrays, self.world.graph)
-        return np.full(agents.size, _OK), np.zeros(agents.size)
 
     def target_home(self, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Head for home (target 0)."""

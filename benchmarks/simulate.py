@@ -13,8 +13,9 @@ load), so their figures stand side by side:
 * ``large``: the ``large`` preset (10,000 robots on 10,000 nodes at 20 edges per node, 500 sites,
   one DP teacher), unrecorded and recorded, 10 episodes. ``plan_seconds`` is the time spent in the
   DP teacher's ``compute_plan`` during the episodes (one reverse Dijkstra per target, once per
-  episode), ``plan_seconds_per_episode`` its mean per episode and ``plan_share_of_episodes`` its
-  share of ``wall_seconds``; ``setup_seconds`` includes the first plan.
+  episode), ``plan_seconds_per_episode`` its mean per episode, ``plan_share_of_episodes`` its
+  share of ``wall_seconds`` and ``plan_seconds_max`` the longest plan (episode 1 reuses the first
+  plan, made in the setup, when no samples came in: its plan takes no time).
 * ``cli``: ``edlc simulate -s small`` in a fresh process with an empty numba cache (cold:
   compiling) and again (warm: the cache), wall time of the whole command.
 
@@ -22,7 +23,7 @@ load), so their figures stand side by side:
 world); ``setup_seconds`` is the rest (graph generation, teacher maps, first plans).
 
 Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--profile EPISODES]``. ``--quick`` runs
-10 paper-static episodes, 2 of the others and 1 of ``large`` at 50 ticks; ``--profile N`` instead
+10 paper-static episodes, 2 of the others (``large`` at 25 ticks); ``--profile N`` instead
 profiles (cProfile) the recorded paper-static run with the compiled engine for N episodes and
 prints the top functions by own time and by cumulative time. The last line is JSON.
 """
@@ -110,6 +111,7 @@ def _case(
         row["plans"] = len(in_episodes)
         row["plan_seconds"] = round(sum(in_episodes), 3)
         row["plan_seconds_per_episode"] = round(sum(in_episodes) / sc.episodes, 3)
+        row["plan_seconds_max"] = round(max(in_episodes, default=0.0), 3)
         row["plan_share_of_episodes"] = round(sum(in_episodes) / result.wall_seconds, 3)
     return row
 
@@ -172,7 +174,7 @@ def main(argv: list[str]) -> None:
     static = {"episodes": 10 if quick else 100}
     catastrophic = {"episodes": 30 if quick else 100}
     big = {"nodes": 2000, "robots": 1000, "episodes": 2 if quick else 10, "graph.p_add": 0.01}
-    large: dict[str, Any] = {"episodes": 1, "ticks": 50} if quick else {}
+    large: dict[str, Any] = {"episodes": 2, "ticks": 25} if quick else {}
     three = ("oracle", "dp-red", "dp-black")
     cases: list[tuple[str, str, dict[str, Any], bool, tuple[str, ...]]] = [
         ("paper-static", "paper-static", static, False, ("dp",)),
@@ -213,6 +215,7 @@ def main(argv: list[str]) -> None:
             "large_recorded_robot_ticks_per_s": by[("large", True)]["robot_ticks_per_s"],
             "large_plan_seconds_per_episode": by[("large", False)]["plan_seconds_per_episode"],
             "large_plan_share_of_episodes": by[("large", False)]["plan_share_of_episodes"],
+            "large_plan_seconds_max": by[("large", False)]["plan_seconds_max"],
         }
     summary["speedup_paper_static_recorded"] = round(
         summary["batched"]["paper_static_recorded_seconds"]

@@ -80,5 +80,10 @@ class MessageLog:
         self.accepted.extend([False] * n)
         self.node.extend([""] * n)
 
+    def extend_columns(self, **columns: list) -> None:
+        """Append messages given column by column (every column, the same length)."""
+        for name, values in columns.items():
+            getattr(self, name).extend(values)
+
     def __len__(self) -> int:
         return len(self.kind)

@@ -318,6 +318,11 @@ class School:
                 reports[at, teacher].tolist(),
             )  # fmt: skip
             return
+        if adverts is None:
+            adverts = [teacher.advertise() for teacher in self.teachers]
+        if self.channel.perfect:  # every offer at once: no loop over the students
+            self._take_offers(robots, reports, at, teacher, n, adverts, arrays)
+            return
         offers = zip(
             offer_robot[:n].tolist(),
             offer_teacher[:n].tolist(),
@@ -326,8 +331,6 @@ class School:
             strict=True,
         )
         pending = next(offers, None)
-        if adverts is None:
-            adverts = [teacher.advertise() for teacher in self.teachers]
         reported = zip(at.tolist(), teacher.tolist(), reports[at, teacher].tolist(), strict=True)
         report = next(reported, None)
         for i, r in enumerate(robots.tolist()):
@@ -338,6 +341,74 @@ class School:
                 _, t, mask, accepted = pending
                 self._offer(arrays, graph, r, t, mask, accepted, adverts[t].expected_reward)
                 pending = next(offers, None)
+
+    def _take_offers(
+        self,
+        robots: np.ndarray,
+        reports: np.ndarray,
+        at: np.ndarray,
+        reported_to: np.ndarray,
+        n: int,
+        adverts: list[Advert],
+        arrays: SwarmArrays,
+    ) -> None:
+        """The first ``n`` offers of :func:`choose_offers` over a perfect channel, all at once.
+
+        The same as :meth:`_offer` for each in turn: the accepted plans are taken as they are
+        (the teachers' current slots), and the messages are logged in the same order (per robot:
+        its reports, then each offer's request and plan).
+        """
+        robot, teacher = self._offers[0][:n], self._offers[1][:n]
+        mask, accepted = self._offer_groups[:n], self._offer_accepted[:n]
+        slot = self.current[teacher]
+        np.add.at(self.offered, teacher, 1)
+        np.add.at(self.accepted, teacher[accepted], 1)
+        n_targets = np.array([p.next_hop.shape[0] for p in self.book.plans], np.int64)[slot]
+        n_nodes = np.array([p.next_hop.shape[1] for p in self.book.plans], np.int64)[slot]
+        rows = np.zeros(n, np.int64)
+        for g in range(GROUPS):
+            asked = (mask >> g & 1).astype(bool)
+            rows += np.where(asked, 1 if g == 0 else n_targets - 1, 0)  # _group_rows(g)
+            take = asked & accepted
+            who = robot[take]
+            arrays.plan[who, g] = slot[take]
+            arrays.teacher[who, g] = teacher[take]
+            self.source[who, g] = slot[take]
+        names = [",".join(self.group_nodes[g] for g in range(GROUPS) if m >> g & 1) for m in
+                 range(1 << GROUPS)]  # fmt: skip
+        node = [names[m] for m in mask.tolist()]
+        where = self._where
+        where[robots] = np.arange(robots.size)
+        position = where[robot]
+        where[robots] = -1
+        n_t, n_reports = len(self.teachers), at.size
+        # Order: by robot position, reports (by teacher) before offers (in order).
+        key = np.concatenate([at * (n_t + 2 * n) + reported_to,
+                              np.repeat(position * (n_t + 2 * n) + n_t + 2 * np.arange(n), 2)
+                              + np.tile([0, 1], n)])  # fmt: skip
+        order = np.argsort(key, kind="stable").tolist()
+        zeros = [0] * (n_reports + 2 * n)
+
+        def column(report: list, request: list, plan: list) -> list:
+            values = report + [v for pair in zip(request, plan, strict=True) for v in pair]
+            return [values[i] for i in order]
+
+        zero_offers, empty = [0] * n, [0.0] * n
+        self.messages.extend_columns(
+            kind=column([int(MessageKind.REPORT)] * n_reports, [int(MessageKind.PLAN_REQUEST)] * n,
+                        [int(MessageKind.PLAN)] * n),
+            robot=column(robots[at].tolist(), robot.tolist(), robot.tolist()),
+            teacher=column(reported_to.tolist(), teacher.tolist(), teacher.tolist()),
+            entries=column([0] * n_reports, zero_offers, (rows * n_nodes).tolist()),
+            corrupted=zeros,
+            dropped=zeros,
+            expected_reward=column([0.0] * n_reports, empty,
+                                   [float(adverts[t].expected_reward) for t in teacher.tolist()]),
+            epsilon=column([0.0] * n_reports, empty, self.live_epsilon[teacher].tolist()),
+            samples=column(reports[at, reported_to].tolist(), zero_offers, zero_offers),
+            accepted=column([False] * n_reports, [False] * n, accepted.tolist()),
+            node=column([""] * n_reports, node, node),
+        )  # fmt: skip
 
     def _hand_in(
         self, robots: np.ndarray, samples: Samples, owner: np.ndarray, arrays: SwarmArrays

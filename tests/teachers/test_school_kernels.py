@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from edlc import portable_math
+from edlc.codes import MessageKind
 from edlc.teachers import school_kernels as sk
 from edlc.teachers.school import BASELINE_RATE, TRUST_RANGE
 
@@ -144,3 +145,37 @@ def test_choose_offers_follows_the_choice_rule(
     )
     rows = list(zip(*(b[:got].tolist() for b in (*buf, accepted)), strict=True))
     assert rows == want
+
+
+def _school_trace(bandwidth: int | None) -> list[tuple]:
+    """Per tick of a small crossover run with three teachers: messages, teachers and tables held."""
+    from edlc.experiment import RunConfig
+    from edlc.experiment.loop import Simulation
+    from edlc.sim.scenario import load_scenario
+
+    over = {"robots": 6, "nodes": 25, "episodes": 3, "ticks": 30, "seed": 3,
+            "students.crossover": True, "channel.bandwidth": bandwidth}  # fmt: skip
+    sc = load_scenario("small", {k: v for k, v in over.items() if v is not None})
+    sim = Simulation(RunConfig(scenario=sc, teachers=("oracle", "dp-red", "dp-black"), mix=True))
+    school = sim.swarms[0].school
+    arrays = sim.swarms[0].robots.arrays
+    trace: list[tuple] = []
+
+    def look(tick: int) -> None:
+        tables = school.plan_tables()
+        held = np.where((arrays.plan >= 0)[..., None, None], tables[arrays.plan], -2).tobytes()
+        source = np.where((school.source >= 0)[..., None, None], tables[school.source], -2)
+        columns = tuple(tuple(c) for c in vars(school.messages).values())
+        trace.append((tick, columns, arrays.teacher.tobytes(), source.tobytes(), held))
+
+    sim.play(None, None, at_tick=look)
+    return trace
+
+
+def test_offers_taken_at_once_match_the_offer_by_offer_path() -> None:
+    # A bandwidth above any table size makes the channel "imperfect" (the offer-by-offer path, a
+    # new plan slot per accepted offer) while every entry arrives: the same run as a perfect one.
+    bulk, one_by_one = _school_trace(None), _school_trace(10**9)
+    plans = [k for _, columns, *_ in bulk for k in columns[0] if k == MessageKind.PLAN]
+    assert len(plans) > 20  # offers were made (every episode start, every dp-black replan)
+    assert bulk == one_by_one  # messages, teachers, the tables held and their sources (not slots)

@@ -6,6 +6,10 @@ the robot positions; it flushes every 250 ticks (one episode). Reported at 50 an
 tick: ticks/s, MB/s of file written, microseconds per tick (state + poses, and each alone), file
 size (zstd chunks); then read-back: ``read_run`` + ``Run.frame("/swarm/state")`` in rows/s.
 
+Then the cost of recording a whole run (issue 16): ``paper-static`` with the compiled engine,
+unrecorded and recorded (best of the repeats), as the overhead in percent and in microseconds per
+tick (40 episodes; 12 with ``--quick``).
+
 Usage: ``.venv/bin/python benchmarks/record.py [--quick]``; the last line is JSON.
 """
 
@@ -94,6 +98,28 @@ def bench(robots: int, ticks: int, repeats: int, workdir: Path) -> dict[str, Any
     }
 
 
+def run_overhead(episodes: int, repeats: int, workdir: Path) -> dict[str, Any]:
+    """Wall time of ``paper-static`` unrecorded and recorded (best of ``repeats`` each)."""
+    from edlc.experiment import RunConfig, run
+    from edlc.sim.scenario import load_scenario
+
+    run(RunConfig(scenario=load_scenario("small", {"episodes": 1})), None)  # compile first
+    config = RunConfig(scenario=load_scenario("paper-static", {"episodes": episodes}))
+    plain, recorded = [], []
+    for _ in range(repeats):
+        plain.append(run(config, None).wall_seconds)
+        recorded.append(run(config, workdir / "run.mcap").wall_seconds)
+    ticks = episodes * config.scenario.ticks
+    best_plain, best_recorded = min(plain), min(recorded)
+    return {
+        "episodes": episodes,
+        "unrecorded_s": round(best_plain, 3),
+        "recorded_s": round(best_recorded, 3),
+        "overhead_percent": round(100 * (best_recorded / best_plain - 1), 1),
+        "recording_us_per_tick": round((best_recorded - best_plain) / ticks * 1e6, 1),
+    }
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     repeats = 1 if quick else 3
@@ -111,7 +137,15 @@ def main() -> None:
                 f"(state {r['us_per_tick_state_only']}, poses {r['us_per_tick_poses_only']}); "
                 f"read {r['read_rows_per_s']} rows/s; {r['bytes_per_robot_tick']} B/robot-tick"
             )
-    print(json.dumps({"benchmark": "record", "repeats": repeats, "results": results}))
+        overhead = run_overhead(12 if quick else 40, repeats, Path(d))
+    print(
+        f"paper-static x {overhead['episodes']} episodes: unrecorded {overhead['unrecorded_s']} s, "
+        f"recorded {overhead['recorded_s']} s: +{overhead['overhead_percent']}% "
+        f"({overhead['recording_us_per_tick']} us per tick)"
+    )
+    print(
+        json.dumps({"benchmark": "record", "repeats": repeats, "results": results, "run": overhead})
+    )
 
 
 if __name__ == "__main__":

@@ -12,16 +12,13 @@ from typing import Any
 import numpy as np
 
 from edlc.record import schemas as S
+from edlc.record._teacher_message import encode_teacher_message
 from edlc.record._topics import _ENC, WriterBase, _codes, _same_length
 from edlc.record.errors import InvalidRecordError
 
 __all__ = ["LearningWriters"]
 
 _TRACE = _ENC[S.XbtTrace]
-_ITEM = _ENC[S.TeacherMessage].positional(
-    "kind", "sender", "receiver", "entries", "corrupted", "dropped", "expected_reward", "epsilon",
-    "samples", "accepted", "node",
-)  # fmt: skip
 _MESSAGES = _ENC[S.TeacherMessages].positional("tick", "episode", "swarm", "messages")
 _SAMPLES = _ENC[S.SampleBatch].positional(
     "tick", "episode", "swarm", "teacher", "robot", "sample_tick", "src", "dst", "cost", "failed"
@@ -99,7 +96,7 @@ class LearningWriters(WriterBase):
             nodes,
             strict=True,
         )
-        items = [_ITEM(*row) for row in rows]
+        items = [encode_teacher_message(*row) for row in rows]
         self._emit(topic, S.TeacherMessages, tick, _MESSAGES(tick, episode, swarm, items), episode)
         return True
 

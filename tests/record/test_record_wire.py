@@ -145,3 +145,18 @@ def test_positional_encoder_matches_serialize(data: st.DataObject) -> None:
     positional = enc.positional(*enc.names)
     got = positional(*(arrays.get(name) for name in enc.names))
     assert got == enc.encode(arrays) == _build(cls, values).SerializeToString()
+
+
+@settings(max_examples=200, deadline=None)
+@given(data=st.data())
+def test_teacher_message_encoder_matches_serialize(data: st.DataObject) -> None:
+    """The hand-written ``edlc.TeacherMessage`` encoder (``/messages`` items), every field."""
+    from edlc.record._teacher_message import encode_teacher_message
+
+    fields = sorted(S.TeacherMessage.DESCRIPTOR.fields, key=lambda f: f.number)
+    values = data.draw(st.fixed_dictionaries({f.name: _scalar(f) for f in fields}))
+    if data.draw(st.booleans()):
+        values["expected_reward"] = -0.0
+    got = encode_teacher_message(*(values[f.name] for f in fields))
+    assert got == _build(S.TeacherMessage, values).SerializeToString()
+    assert got == MessageEncoder(S.TeacherMessage.DESCRIPTOR).encode(values)

@@ -11,7 +11,7 @@ load), so their figures stand side by side:
 * ``1000x2000``: 1000 robots on 2000 nodes (``graph.p_add`` 0.01: about 42k edges), 10 episodes,
   unrecorded.
 * ``large``: the ``large`` preset (10,000 robots on 10,000 nodes at 20 edges per node, 500 sites,
-  one DP teacher), unrecorded and recorded, 10 episodes. ``plan_seconds`` is the time spent in the
+  one DP teacher), unrecorded and recorded, 3 episodes. ``plan_seconds`` is the time spent in the
   DP teacher's ``compute_plan`` during the episodes (one reverse Dijkstra per target, once per
   episode), ``plan_seconds_per_episode`` its mean per episode, ``plan_share_of_episodes`` its
   share of ``wall_seconds`` and ``plan_seconds_max`` the longest plan (episode 1 reuses the first
@@ -174,7 +174,7 @@ def main(argv: list[str]) -> None:
     static = {"episodes": 10 if quick else 100}
     catastrophic = {"episodes": 30 if quick else 100}
     big = {"nodes": 2000, "robots": 1000, "episodes": 2 if quick else 10, "graph.p_add": 0.01}
-    large: dict[str, Any] = {"episodes": 2, "ticks": 25} if quick else {}
+    large: dict[str, Any] = {"episodes": 2, "ticks": 25} if quick else {"episodes": 3}
     three = ("oracle", "dp-red", "dp-black")
     cases: list[tuple[str, str, dict[str, Any], bool, tuple[str, ...]]] = [
         ("paper-static", "paper-static", static, False, ("dp",)),

@@ -35,9 +35,8 @@ def point_metrics(path: str | os.PathLike[str]) -> PointMetrics:
     ``run_metrics``, every numeric figure of its summary (``recovery_<k>``: episodes to recover
     after damage event ``k``, ``nan`` if never; ``recovery_never``: events never recovered).
     """
-    from edlc.record import read_run
-
-    frame = read_run(path, topics=["/episodes"], warn=False).frame("/episodes")
+    run = _read(path)
+    frame = run.frame("/episodes")
     series: list[tuple[str, Any]] = []
     for (_, teacher), group in frame.groupby(["swarm", "teacher"], sort=False):  # recorded order
         series.append((str(teacher), group.set_index("episode")["reward"].sort_index()))
@@ -57,19 +56,30 @@ def point_metrics(path: str | os.PathLike[str]) -> PointMetrics:
             "reward_best": float(values.max()),
         }
         episodes.extend([label, int(e), float(r)] for e, r in rewards.items())
-    for label, extra in _feedback_metrics(path).items():
+    for label, extra in _feedback_metrics(run).items():
         if label in teachers:
             teachers[label].update({k: v for k, v in extra.items() if k not in teachers[label]})
     return {"teachers": teachers, "episodes": episodes}
 
 
-def _feedback_metrics(path: str | os.PathLike[str]) -> dict[str, dict[str, float]]:
-    """Numeric figures of ``run_metrics(path).summary`` per teacher (and multi-teacher swarm)."""
+def _read(path: str | os.PathLike[str]) -> Any:
+    """The recording, read once: the topics the feedback metrics need (``/episodes`` among them)."""
+    try:
+        from edlc.feedback.metrics import load_run
+    except ImportError:
+        from edlc.record import read_run
+
+        return read_run(path, topics=["/episodes"], warn=False)
+    return load_run(path, warn=False)
+
+
+def _feedback_metrics(run: Any) -> dict[str, dict[str, float]]:
+    """Numeric figures of ``run_metrics(run).summary`` per teacher (and multi-teacher swarm)."""
     try:
         from edlc.feedback.metrics import run_metrics
     except ImportError:
         return {}
-    summary = getattr(run_metrics(path, warn=False), "summary", None)
+    summary = getattr(run_metrics(run, warn=False), "summary", None)
     if not isinstance(summary, Mapping):
         return {}
     out: dict[str, dict[str, float]] = {}

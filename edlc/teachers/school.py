@@ -254,6 +254,10 @@ class School:
         """``(P, K, n)`` the next-hop tables of every plan slot (what :meth:`next_hop` reads)."""
         return self.book.tables
 
+    def plan_costs(self) -> np.ndarray:
+        """``(P, K, n)`` the plans' costs to each target of every slot (``inf`` where unknown)."""
+        return self.book.costs
+
     def next_hop(self, plan: np.ndarray, target: np.ndarray, node: np.ndarray) -> np.ndarray:
         """Next hop of each robot's plan toward its target (-1 without plan or target)."""
         valid = (plan >= 0) & (target >= 0)
@@ -311,18 +315,33 @@ class School:
         )  # fmt: skip
         if reports is None:
             reports = np.zeros((robots.size, len(self.teachers)), np.int64)
-        at, teacher = np.nonzero(reports)
+        at, reported_to = np.nonzero(reports)  # (robot position, teacher), in message order
         if n == 0:  # the common case: reports only, in robot order
             self.messages.extend(
-                MessageKind.REPORT, robots[at].tolist(), teacher.tolist(),
-                reports[at, teacher].tolist(),
+                MessageKind.REPORT, robots[at].tolist(), reported_to.tolist(),
+                reports[at, reported_to].tolist(),
             )  # fmt: skip
             return
         if adverts is None:
-            adverts = [teacher.advertise() for teacher in self.teachers]
+            adverts = [t.advertise() for t in self.teachers]
         if self.channel.perfect:  # every offer at once: no loop over the students
-            self._take_offers(robots, reports, at, teacher, n, adverts, arrays)
-            return
+            self._take_offers(robots, reports, at, reported_to, n, adverts, arrays)
+        else:  # each accepted offer draws its own noise and makes its own table
+            self._offer_one_by_one(robots, reports, at, reported_to, n, adverts, arrays, graph)
+
+    def _offer_one_by_one(
+        self,
+        robots: np.ndarray,
+        reports: np.ndarray,
+        at: np.ndarray,
+        reported_to: np.ndarray,
+        n: int,
+        adverts: list[Advert],
+        arrays: SwarmArrays,
+        graph: NavGraph,
+    ) -> None:
+        """The first ``n`` offers of :func:`choose_offers`, in order, each through the channel."""
+        offer_robot, offer_teacher = self._offers
         offers = zip(
             offer_robot[:n].tolist(),
             offer_teacher[:n].tolist(),
@@ -331,7 +350,9 @@ class School:
             strict=True,
         )
         pending = next(offers, None)
-        reported = zip(at.tolist(), teacher.tolist(), reports[at, teacher].tolist(), strict=True)
+        reported = zip(
+            at.tolist(), reported_to.tolist(), reports[at, reported_to].tolist(), strict=True
+        )
         report = next(reported, None)
         for i, r in enumerate(robots.tolist()):
             while report is not None and report[0] == i:

@@ -47,7 +47,6 @@ from edlc.xbt.nodes import QChoice
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.graph import NavGraph
     from edlc.sim.rescue.arrays import SwarmArrays
-    from edlc.sim.rescue.home import Home
     from edlc.sim.rescue.leaves import RescueSwarm
     from edlc.xbt.nodes import Node
 
@@ -67,14 +66,6 @@ def _pow2_at_least(n: int) -> int:
     while size < n:
         size *= 2
     return size
-
-
-def _plan_costs(school: Home) -> np.ndarray:
-    """``(P, K, n)`` the plan book's costs to each target (what ``cost_to_target`` reads)."""
-    costs = getattr(school, "plan_costs", None)
-    if costs is not None:
-        return cast(np.ndarray, costs())
-    return cast(np.ndarray, cast(Any, school).book.costs)  # the School's plan book
 
 
 class QStore:
@@ -239,7 +230,7 @@ class CompiledRescueQ:
             done, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
             arrays.activity, arrays.reward, arrays.delivered, arrays.damage, arrays.recent,
             ctx.random.u, world.site_mask, world.targets, graph.indptr, graph.indices,
-            graph.cost, tables, _plan_costs(school), school.epsilons(),
+            graph.cost, tables, school.plan_costs(), school.epsilons(),
             ctx.locate_p, ctx.pickup_reward, ctx.retarget_p, ctx.failure_penalty, ctx.explore,
             ctx.random_fallback, ctx.loop_guard, ctx.tick, store.q, store.slot_of, xu, self._slot,
             self._epsilon, self._alpha, seen, samples.count, samples.tick, samples.src,

@@ -47,6 +47,10 @@ class Home(Protocol):
         """``(P, K, n)`` the next-hop tables of every plan slot (what :meth:`next_hop` reads)."""
         ...
 
+    def plan_costs(self) -> np.ndarray:
+        """``(P, K, n)`` the plans' costs to each target of every slot (``inf`` where unknown)."""
+        ...
+
     def next_hop(self, plan: np.ndarray, target: np.ndarray, node: np.ndarray) -> np.ndarray:
         """Next hop of each plan slot toward the target (-1 without plan or target)."""
         ...

@@ -163,6 +163,11 @@ class School:
     ) -> None:
         self.teachers = list(teachers)
         self.group_nodes = list(group_nodes)
+        # The ``node`` of a plan message, per bit mask of the groups asked for.
+        self._asked_nodes = [
+            ",".join(self.group_nodes[g] for g in range(GROUPS) if mask >> g & 1)
+            for mask in range(1 << GROUPS)
+        ]
         self.channel = channel or Channel()
         self.crossover = bool(crossover)
         self.report_all = bool(report_all)
@@ -395,9 +400,7 @@ class School:
             arrays.plan[who, g] = slot[take]
             arrays.teacher[who, g] = teacher[take]
             self.source[who, g] = slot[take]
-        names = [",".join(self.group_nodes[g] for g in range(GROUPS) if m >> g & 1) for m in
-                 range(1 << GROUPS)]  # fmt: skip
-        node = [names[m] for m in mask.tolist()]
+        node = [self._asked_nodes[m] for m in mask.tolist()]
         where = self._where
         where[robots] = np.arange(robots.size)
         position = where[robot]
@@ -483,7 +486,7 @@ class School:
         slot = int(self.current[t])
         plan = self.book.plans[slot]
         n_targets, n_nodes = plan.next_hop.shape
-        node = ",".join(self.group_nodes[g] for g in groups)
+        node = self._asked_nodes[mask]
         self.offered[t] += 1
         self.messages.add(MessageKind.PLAN_REQUEST, r, t, node=node)
         entries = sum(_group_rows(g, n_targets).size for g in groups) * n_nodes

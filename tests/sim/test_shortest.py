@@ -14,7 +14,7 @@ from edlc.teachers.plan import compute_plan
 pytestmark = pytest.mark.skipif(not JIT, reason="the kernel runs only compiled")
 
 
-def same_as_scipy(graph: NavGraph, targets: np.ndarray) -> None:
+def assert_same_as_scipy(graph: NavGraph, targets: np.ndarray) -> None:
     dist0, pred0 = reverse_dijkstra(graph, targets, use_kernel=False)
     dist1, pred1 = reverse_dijkstra(graph, targets, use_kernel=True)
     assert dist1.dtype == np.float64 and pred1.dtype == np.int32
@@ -39,7 +39,7 @@ def tied_graphs(draw: st.DrawFn) -> NavGraph:
 @settings(max_examples=150, deadline=None)
 @given(tied_graphs())
 def test_kernel_equals_scipy_on_tied_graphs(graph):
-    same_as_scipy(graph, np.arange(graph.n_nodes))
+    assert_same_as_scipy(graph, np.arange(graph.n_nodes))
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -48,7 +48,7 @@ def test_kernel_equals_scipy_on_paper_worlds_and_maps(seed):
     world = generate_graph(200, rng)
     targets = np.concatenate([[world.home], world.sites])
     for graph in (world, teacher_map(world, rng), damage(world, rng, 0.5, 0.1, 0.5)):
-        same_as_scipy(graph, targets)
+        assert_same_as_scipy(graph, targets)
 
 
 def test_kernel_equals_scipy_on_a_per_node_world_with_threads():
@@ -57,7 +57,7 @@ def test_kernel_equals_scipy_on_a_per_node_world_with_threads():
     model = teacher_map(world, rng, extra_degree=5)
     targets = np.arange(0, 600, 7)
     assert len(_row_chunks(targets.size)) > 1 or len(_row_chunks(10**6)) == 1  # one core: one
-    same_as_scipy(model, targets)
+    assert_same_as_scipy(model, targets)
 
 
 def test_row_chunks_cover_every_row_once():

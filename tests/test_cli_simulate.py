@@ -31,7 +31,8 @@ def test_quiet_run_writes_the_recording(here: Path) -> None:
     assert result.exit_code == 0, result.output
     assert result.stdout == "" and result.stderr == ""
     out = here / "tmp" / "x.mcap"
-    assert out.is_file() and not (here / "tmp" / "x.mcap.partial").exists()
+    assert out.is_file() and not list((here / "tmp").glob("x.mcap*.partial"))
+    assert not (here / "tmp" / "x.mcap.lock").exists()
     rec = read_run(out)
     assert rec.complete and rec.episodes == 2
     assert rec.ticks == 2 * 50
@@ -81,7 +82,7 @@ def test_a_scenario_with_no_robots_is_a_one_line_error(here: Path) -> None:
     result = simulate("-s", "bad.toml", "-o", "x.mcap", "-q")
     assert result.exit_code == 1
     assert result.stderr.splitlines() == ["error: bad.toml: robots: must be > 0"]
-    assert not (here / "x.mcap").exists() and not (here / "x.mcap.partial").exists()
+    assert not (here / "x.mcap").exists() and not list(here.glob("x.mcap*.partial"))
 
 
 def test_an_unknown_teacher_is_a_one_line_error_and_leaves_the_old_file(here: Path) -> None:
@@ -92,7 +93,7 @@ def test_an_unknown_teacher_is_a_one_line_error_and_leaves_the_old_file(here: Pa
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: unknown teacher 'bogus'")
     assert old.read_bytes() == b"a good old recording"
-    assert not (here / "x.mcap.partial").exists()
+    assert not list(here.glob("x.mcap*.partial")) and not (here / "x.mcap.lock").exists()
 
 
 @pytest.mark.parametrize("args", [["--no-such-flag"], ["--engine", "fast"], ["--robots", "many"]])
@@ -116,9 +117,9 @@ def test_an_interrupted_run_keeps_the_old_file_and_a_readable_partial(tmp_path: 
 
     with pytest.raises(RunInterrupted) as info:
         run(config, out, progress=stop_after_first)
-    partial = tmp_path / "run.mcap.partial"
+    (partial,) = tmp_path.glob("run.mcap.*.partial")  # the run's own partial file
     assert seen == [1]
-    assert str(partial) in str(info.value)
+    assert str(info.value).endswith(f"the recording up to there is in {partial}")
     assert out.read_bytes() == good  # untouched
     rec = read_run(partial)
     assert rec.complete  # closed properly, with a summary

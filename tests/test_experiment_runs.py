@@ -24,7 +24,7 @@ def test_same_scenario_and_seed_give_the_same_bytes(tmp_path) -> None:
     assert ra.path == first and rb.path == second
     assert first.read_bytes() == second.read_bytes()
     assert ra.rewards("dp") == rb.rewards("dp")
-    assert not (tmp_path / "a.mcap.partial").exists()
+    assert not list(tmp_path.glob("*.partial")) and not list(tmp_path.glob("*.lock"))
 
 
 def test_a_different_seed_gives_different_bytes_and_rewards(tmp_path) -> None:

@@ -57,12 +57,22 @@ def _live_view(path: Path, spawn: bool, connect: str | None, save: Path | None) 
         return None
     from edlc.replay.rerun.live import LiveView
 
-    partial = path.with_name(path.name + ".partial")  # what edlc.experiment.run writes
+    # the file it follows is the run's partial file: run() names it (see `_follow`)
+    partial = path.with_name(path.name + ".partial")
     if save is not None:
         return LiveView(partial, "save", str(save), name=path)
     if connect is not None:
         return LiveView(partial, "connect", connect, name=path)
     return LiveView(partial, "spawn", name=path)
+
+
+def _follow(live: Any) -> Any:
+    """``on_partial`` of :func:`~edlc.experiment.run`: the live view reads the run's own file."""
+
+    def on_partial(partial: Path) -> None:
+        live.path = partial
+
+    return on_partial
 
 
 def _summary_table(result: Any) -> Any:
@@ -279,12 +289,13 @@ def simulate(
 
     elif live is not None:
         progress_cb = live.episode_done
+    follow = None if live is None else _follow(live)
     try:
         if show:
             with bar:
-                result = run(config, path, progress=progress_cb, registry=source)
+                result = run(config, path, progress=progress_cb, registry=source, on_partial=follow)
         else:
-            result = run(config, path, progress=progress_cb, registry=source)
+            result = run(config, path, progress=progress_cb, registry=source, on_partial=follow)
     finally:
         if live is not None:
             live.close()

@@ -38,6 +38,7 @@ from edlc.experiment.config import RunConfig, decision_node_ids, teacher_labels
 from edlc.experiment.loop import Simulation
 from edlc.experiment.run import _output_paths, run_recorder
 from edlc.experiment.snapshot import SnapshotError
+from edlc.record.output import OutputLock, fsync_dir, fsync_file, make_folder, refused_writes
 from edlc.teachers.base import TeacherSource
 
 __all__ = ["FIXED_KEYS", "ForkChanges", "ForkError", "ForkResult", "fork", "replay_forks"]
@@ -379,7 +380,8 @@ def fork(
     Args:
         parent: The recorded run.
         at_tick: The first tick that runs with the changes.
-        out: The fork's MCAP file (written as ``out.partial``, renamed when complete).
+        out: The fork's MCAP file (written as a partial file of its own, renamed when complete;
+            refused while another run writes it, as :func:`~edlc.experiment.run` does).
         changes: What changes (default: nothing: the fork is the parent).
         registry: Where ``NAME@VERSION`` teachers of the changes come from (the parent's own
             teachers come from its attachments).
@@ -433,49 +435,54 @@ def fork(
     }
     if progress:
         progress(f"re-creating {parent.name} to tick {at_tick}, then the fork")
-    final.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(final)
     snapshot = None if chain else _nearest_snapshot(recorded, at_tick, config.scenario.ticks)
-    try:
-        with open(partial, "wb") as f:
-            forks = [*chain, (at_tick, changes)]
-            restored = False
-            if snapshot is not None:
-                if progress:
-                    progress(f"restoring the snapshot at the start of episode {snapshot[0]}")
-                try:
-                    _replay_from_snapshot(
-                        parent, recorded, config, snapshot, forks, f,
-                        registry=source, extra={"fork": lineage},
-                    )  # fmt: skip
-                    restored = True
-                except SnapshotError as exc:  # a damaged snapshot: the long way, from tick 0
+    with OutputLock(final), refused_writes(final, "the fork was not written"):
+        try:
+            with open(partial, "xb") as f:
+                forks = [*chain, (at_tick, changes)]
+                restored = False
+                if snapshot is not None:
                     if progress:
-                        progress(f"warning: {exc}; re-simulating from tick 0 instead")
-                    f.seek(0)
-                    f.truncate()
-            if not restored:
-                replay_forks(config, forks, f, registry=source, extra={"fork": lineage})
-        dt = recorded.info.dt_ns
-        end_ns = at_tick * dt
-        # what was re-simulated before the fork tick must be the parent's (the part copied from
-        # the parent before a restored snapshot is the parent's by construction)
-        start_ns = (snapshot[0] - 1) * config.scenario.ticks * dt if restored and snapshot else 0
-        difference, checked, _ = first_difference(
-            _between(parent, start_ns, end_ns), _between(partial, start_ns, end_ns), dt
-        )
-        if difference is not None:
-            raise ForkError(
-                f"{parent}: does not re-simulate up to the fork tick ({difference.describe()}); "
-                "nothing written"
+                        progress(f"restoring the snapshot at the start of episode {snapshot[0]}")
+                    try:
+                        _replay_from_snapshot(
+                            parent, recorded, config, snapshot, forks, f,
+                            registry=source, extra={"fork": lineage},
+                        )  # fmt: skip
+                        restored = True
+                    except SnapshotError as exc:  # a damaged snapshot: the long way, from tick 0
+                        if progress:
+                            progress(f"warning: {exc}; re-simulating from tick 0 instead")
+                        f.seek(0)
+                        f.truncate()
+                if not restored:
+                    replay_forks(config, forks, f, registry=source, extra={"fork": lineage})
+            dt = recorded.info.dt_ns
+            end_ns = at_tick * dt
+            # what was re-simulated before the fork tick must be the parent's (the part copied from
+            # the parent before a restored snapshot is the parent's by construction)
+            start_ns = (
+                (snapshot[0] - 1) * config.scenario.ticks * dt if restored and snapshot else 0
             )
-        messages, prefix = 0, 0
-        for _, _, log_time, _ in iter_messages(partial):
-            messages += 1
-            prefix += log_time < end_ns
-        os.replace(partial, final)
-    finally:
-        if partial.exists():
-            partial.unlink()
+            difference, checked, _ = first_difference(
+                _between(parent, start_ns, end_ns), _between(partial, start_ns, end_ns), dt
+            )
+            if difference is not None:
+                raise ForkError(
+                    f"{parent}: does not re-simulate up to the fork tick "
+                    f"({difference.describe()}); nothing written"
+                )
+            messages, prefix = 0, 0
+            for _, _, log_time, _ in iter_messages(partial):
+                messages += 1
+                prefix += log_time < end_ns
+            fsync_file(partial)
+            os.replace(partial, final)
+            fsync_dir(final.parent)
+        finally:
+            if partial.exists():
+                partial.unlink()
     return ForkResult(final, at_tick, parent, prefix, checked, messages, changes)
 
 

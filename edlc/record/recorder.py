@@ -11,6 +11,7 @@ By default the recorder also flushes when a message of a new episode arrives.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -71,7 +72,8 @@ class Recorder(TopicWriters, LearningWriters):
     ``teacher_model``, ``xbt_trace``).
 
     Args:
-        path: Output file (created or overwritten), or an open binary stream.
+        path: Output file (created or overwritten; with ``exclusive``, created only if it does
+            not exist), or an open binary stream.
         dt_ns: Duration of one tick in ns; a message of tick ``k`` is logged at ``k * dt_ns``.
         config: The run configuration (a JSON-serialisable dict), stored in ``edlc.run``.
         seed: The run's seed.
@@ -84,6 +86,11 @@ class Recorder(TopicWriters, LearningWriters):
         chunk_size: MCAP chunk size in bytes (uncompressed).
         compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
         fsync: Also ``os.fsync`` on every flush (survives an OS crash, not only a killed process).
+        exclusive: Refuse a ``path`` that exists (``FileExistsError``): open it with ``O_EXCL``.
+
+    A write the file system refuses (a full disk, ...) raises its ``OSError`` from the call that
+    wrote; leaving the ``with`` block with such an error writes nothing more (no summary: the
+    disk takes no more), so the file keeps what the last good :meth:`flush` wrote.
 
     Example:
         One tick of the run loop (arrays over all robots)::
@@ -110,6 +117,7 @@ class Recorder(TopicWriters, LearningWriters):
         chunk_size: int = 1024 * 1024,
         compression: str = "zstd",
         fsync: bool = False,
+        exclusive: bool = False,
     ) -> None:
         if int(dt_ns) <= 0:
             raise InvalidRecordError(f"dt_ns must be a positive number of ns, got {dt_ns}")
@@ -120,7 +128,8 @@ class Recorder(TopicWriters, LearningWriters):
         self.dt_ns = int(dt_ns)
         if isinstance(path, str | os.PathLike):
             self.path: Path | None = Path(path)
-            self._stream: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed in close()
+            mode = "xb" if exclusive else "wb"
+            self._stream: BinaryIO = open(path, mode)  # noqa: SIM115 - closed in close()
             self._owns_stream = True
         else:
             self.path, self._stream, self._owns_stream = None, path, False
@@ -163,6 +172,9 @@ class Recorder(TopicWriters, LearningWriters):
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        if isinstance(exc, OSError):  # the file system refused a write: it takes no summary
+            self.abandon()
+            return
         error = None if exc is None else f"{exc_type.__name__ if exc_type else 'error'}: {exc}"
         self.close(error=error)
 
@@ -243,12 +255,28 @@ class Recorder(TopicWriters, LearningWriters):
         end = {"status": "aborted" if error else "complete", "last_tick": str(self._last_tick)}
         if error:
             end["error"] = error
-        self._writer.add_metadata("edlc.end", end)
-        self._writer.finish()
-        self._stream.flush()
+        try:
+            self._writer.add_metadata("edlc.end", end)
+            self._writer.finish()
+            self._stream.flush()
+        except BaseException:  # e.g. the disk filled up with the summary: let go of the file
+            self.abandon()
+            raise
         if self._owns_stream:
             self._stream.close()
         self.closed = True
+
+    def abandon(self) -> None:
+        """Close without writing anything more (after a refused write). Safe to call twice.
+
+        The file keeps what reached it: everything up to the last good :meth:`flush` at least.
+        """
+        if self.closed:
+            return
+        self.closed = True
+        if self._owns_stream:
+            with contextlib.suppress(OSError):  # the buffer's rest cannot be written either
+                self._stream.close()
 
     # ----------------------------------------------------------------- metadata
     def add_metadata(self, name: str, data: Mapping[str, Any]) -> None:

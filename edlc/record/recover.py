@@ -16,6 +16,7 @@ import numpy as np
 from mcap.writer import Writer
 
 from edlc.record.errors import RecordError, RecoverError
+from edlc.record.output import OutputLock, atomic_path, make_folder
 from edlc.record.reader import RunInfo, read_all
 from edlc.record.scan import RUN_METADATA, scan
 
@@ -95,7 +96,8 @@ def recover(
 
     Args:
         source: The (possibly damaged) MCAP file.
-        output: Where to write the complete file (atomically: a temporary file, then a rename).
+        output: Where to write the complete file (atomically: a temporary file, read back, then
+            renamed over ``output``; refused while a run writes ``output``).
         overwrite: Replace ``output`` if it exists.
 
     Returns:
@@ -104,6 +106,8 @@ def recover(
     Raises:
         NotMcapError: ``source`` is not an MCAP file.
         RecoverError: ``output`` is ``source``, or exists and ``overwrite`` is false.
+        OutputError: Another run is writing ``output``, or the file system refused the write
+            (``output`` is then as it was).
     """
     src, dst = Path(source), Path(output)
     if dst.exists() and (dst.resolve() == src.resolve()):
@@ -117,8 +121,8 @@ def recover(
             RunInfo.from_metadata(dict(run_record[-1].metadata))
         except RecordError as exc:
             raise RecoverError(f"{src}: cannot recover: {exc}; nothing written") from None
-    tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
-    try:
+    make_folder(dst)
+    with OutputLock(dst), atomic_path(dst) as tmp:  # dst is replaced only by a checked copy
         with open(tmp, "wb") as f:
             writer = Writer(f)
             header = raw.header
@@ -173,10 +177,6 @@ def recover(
             )
             writer.finish()
         _check_readable(tmp, src)
-        os.replace(tmp, dst)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return RecoveryReport(
         source=src,
         output=dst,

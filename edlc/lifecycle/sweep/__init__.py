@@ -7,10 +7,13 @@ Dask), isolates failures (``<name>.error.txt``: one line, then the traceback) an
 everything recorded into ``results.parquet`` / ``results.csv``, ``summary.csv`` and
 ``reward.png`` (:mod:`edlc.lifecycle.sweep.results`).
 
-Resuming: a point is done when its MCAP file is complete (the file has its summary: runs write
-``<name>.mcap.partial`` and rename it only at the end) and records the point's configuration;
-``.partial`` files, failed points and points whose spec changed are run again. A run is a
-function of its configuration and seed, so a point gives the same bytes wherever it runs.
+Resuming: a point is done when its MCAP file is complete (the file has its summary: each run
+writes its own ``<name>.mcap.<pid>-<hex>.partial`` and renames it only at the end) and records
+the point's configuration; points with only ``.partial`` files, failed points and points whose
+spec changed are run again (a complete run removes its point's leftover partial files). A point
+that another process is writing (two sweeps into one folder) is refused by that run's lock and
+fails with one line naming the other process. A run is a function of its configuration and
+seed, so a point gives the same bytes wherever it runs.
 
 Example::
 
@@ -29,9 +32,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
+from edlc.errors import EdlcError
 from edlc.lifecycle.sweep.metrics import drop_cached, store_metrics
 from edlc.lifecycle.sweep.run import Backend, PointOutcome, execute, execute_point
 from edlc.lifecycle.sweep.spec import Sweep, SweepError, SweepPoint, SweepSpec, load_sweep
+from edlc.record.output import OutputLock, partial_files, write_atomically
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     import pandas as pd
@@ -136,10 +141,6 @@ def error_path(path: Path) -> Path:
     return path.with_name(path.name.removesuffix(".mcap") + ".error.txt")
 
 
-def _partial(path: Path) -> Path:
-    return path.with_name(path.name + ".partial")
-
-
 def _recorded_config(path: Path) -> dict[str, Any] | None:
     """The ``edlc.run`` config of a complete MCAP file, or ``None`` when it is not complete."""
     from mcap.reader import make_reader
@@ -184,7 +185,7 @@ def survey(sweep: Sweep) -> list[PointState]:
                 state = "done"
             else:
                 state = "changed"
-        elif _partial(path).exists():
+        elif partial_files(path):
             state = "partial"
         elif error_path(path).exists():
             state = "failed"
@@ -251,8 +252,9 @@ def run_sweep(
             outcomes[st.point.name] = PointOutcome(st.point.name, "ok")  # finished while stopping
             error_path(st.path).unlink(missing_ok=True)
         if st.point.name not in outcomes:
-            part = _partial(st.path)
-            stopped = interrupted and part.exists() and part.stat().st_mtime >= wall_start
+            stopped = interrupted and any(
+                _stopped_after(p, wall_start) for p in partial_files(st.path)
+            )
             outcomes[st.point.name] = PointOutcome(
                 st.point.name, "interrupted" if stopped else "pending"
             )
@@ -275,10 +277,7 @@ def run_sweep(
 def _settle(path: Path, outcome: PointOutcome, backend: Backend) -> PointOutcome:
     """Write what came back (bytes, error file) and check that the recording is here."""
     if outcome.status == "ok" and outcome.data is not None:
-        partial = _partial(path)
-        partial.write_bytes(outcome.data)
-        os.replace(partial, path)
-        outcome.data = None
+        outcome = _write_transferred(path, outcome)
     if outcome.status == "ok" and not path.exists():
         outcome = PointOutcome(
             outcome.name,
@@ -298,6 +297,27 @@ def _settle(path: Path, outcome: PointOutcome, backend: Backend) -> PointOutcome
         err.write_text(
             f"{outcome.error}\n\n{outcome.traceback or ''}".rstrip() + "\n", encoding="utf-8"
         )
+    return outcome
+
+
+def _stopped_after(partial: Path, wall_start: float) -> bool:
+    try:
+        return partial.stat().st_mtime >= wall_start
+    except OSError:  # gone meanwhile
+        return False
+
+
+def _write_transferred(path: Path, outcome: PointOutcome) -> PointOutcome:
+    """Write a recording that came back through the scheduler, as a local run would."""
+    data, outcome.data = outcome.data or b"", None
+    try:
+        with OutputLock(path) as lock:
+            write_atomically(path, lambda f: f.write(data))
+            if lock.held:
+                for leftover in partial_files(path):
+                    leftover.unlink(missing_ok=True)
+    except EdlcError as exc:  # another run writes the point, a full disk: the point failed
+        return PointOutcome(outcome.name, "failed", outcome.wall_seconds, error=str(exc))
     return outcome
 
 

@@ -17,6 +17,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from edlc.record.output import atomic_path
+
 __all__ = ["CACHE_FOLDER", "cached_metrics", "drop_cached", "point_metrics", "store_metrics"]
 
 CACHE_FOLDER = ".metrics"
@@ -122,9 +124,9 @@ def store_metrics(mcap: Path, metrics: PointMetrics) -> None:
     """Cache the metrics of ``mcap`` (keyed by its current size and modification time)."""
     target = _cache_path(mcap)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(target.name + ".tmp")
-    tmp.write_text(json.dumps({"stamp": _stamp(mcap), "metrics": metrics}), encoding="utf-8")
-    os.replace(tmp, target)
+    text = json.dumps({"stamp": _stamp(mcap), "metrics": metrics})
+    with atomic_path(target, fsync=False) as tmp:  # a temp name of its own: two sweeps may write
+        tmp.write_text(text, encoding="utf-8")
 
 
 def cached_metrics(mcap: Path) -> PointMetrics:

@@ -261,15 +261,19 @@ def write_results(
         "results.csv": lambda p: table.to_csv(p, index=False),
         "summary.csv": lambda p: summary.to_csv(p, index=False),
     }
+    from edlc.record.output import atomic_path
+
     for key, target in files.items():
-        tmp = target.with_name(target.name + ".tmp")
-        writers[key](tmp)
-        os.replace(tmp, target)
+        with atomic_path(target, fsync=False) as tmp:  # temp names of their own: no collisions
+            writers[key](tmp)
     png = folder / "reward.png"
-    tmp_png = folder / "reward.tmp.png"
-    if plot_rewards(episodes, points, tmp_png):
-        os.replace(tmp_png, png)
-        files["reward.png"] = png
+    tmp_png = folder / f".reward.{os.getpid()}-{os.urandom(2).hex()}.tmp.png"
+    try:
+        if plot_rewards(episodes, points, tmp_png):
+            os.replace(tmp_png, png)
+            files["reward.png"] = png
+    finally:
+        tmp_png.unlink(missing_ok=True)
     return files
 
 

@@ -8,8 +8,8 @@ recorded run and never raises for the point's own problems: it returns a :class:
 ``pool`` (a local :class:`~concurrent.futures.ProcessPoolExecutor`, ``forkserver`` or ``spawn``
 start method) or ``dask`` (a ``distributed.Client``: a running scheduler, a ``LocalCluster``
 started here, or a client you pass in). :func:`execute` drives any of them and stops cleanly on
-Ctrl-C: pending points are cancelled, running local points are stopped (their ``.partial`` file
-is closed properly and re-run next time), and what finished is reported.
+Ctrl-C: pending points are cancelled, running local points are stopped (their partial file is
+closed properly and the point re-run next time), and what finished is reported.
 """
 
 from __future__ import annotations
@@ -70,8 +70,8 @@ def execute_point(point: SweepPoint, out: str | None, registry: str | None = Non
 
     Args:
         point: The point.
-        out: The MCAP file (written as ``out + ".partial"``, renamed when complete), or ``None``
-            to record into memory and return the bytes in :attr:`PointOutcome.data`.
+        out: The MCAP file (written as a partial file of its own, renamed when complete), or
+            ``None`` to record into memory and return the bytes in :attr:`PointOutcome.data`.
         registry: Teacher registry folder for ``name@version`` teachers (``None``: default).
     """
     from edlc.experiment import RunInterrupted, run

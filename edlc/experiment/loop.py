@@ -67,7 +67,7 @@ class Simulation:
 
     def __init__(self, config: RunConfig, *, registry: TeacherSource | None = None) -> None:
         self.config = config
-        self.dt_ns = round(config.scenario.dt * 1e9)
+        self.dt_ns = config.scenario.dt_ns
         parts = build_parts(config, registry)
         self.parts = parts
         self.world = parts.world

@@ -12,6 +12,7 @@ from edlc.errors import EdlcError
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue import RescueSwarm
 from edlc.sim.scenario import Scenario, ScenarioError, load_scenario
+from edlc.sim.scenario.model import validate_data
 from edlc.sim.worlds.graph import GraphWorld
 from edlc.sim.worlds.physics import PhysicsParams, PhysicsTerrain, PhysicsWorld
 from edlc.xbt.nodes import Status
@@ -80,9 +81,14 @@ def test_defaults_and_derived_values():
 )
 def test_bad_settings_are_one_line_scenario_errors(physics, message):
     with pytest.raises(ScenarioError) as info:
-        PhysicsParams.from_scenario(scenario(**physics))
+        PhysicsParams.parse(physics, "t")
     assert str(info.value) == message
     assert isinstance(info.value, EdlcError)
+    for world in ("physics", "graph"):  # the scenario refuses them as it is loaded, any world
+        with pytest.raises(ScenarioError) as info:
+            data = {"name": "t", "nodes": 3, "graph": {"sites": 1}, "world": world}
+            validate_data({**data, "physics": physics}, "t")
+        assert str(info.value) == message
 
 
 def test_dotted_overrides_reach_the_physics_table():

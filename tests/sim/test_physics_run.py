@@ -14,7 +14,6 @@ from edlc.experiment import RunConfig, run
 from edlc.experiment.loop import Simulation
 from edlc.record import read_run
 from edlc.sim.scenario import load_scenario
-from edlc.sim.worlds.physics import PhysicsTerrain
 
 SMALL = {"world": "physics", "episodes": 2, "ticks": 30, "robots": 6, "physics.substeps": 20}
 
@@ -110,12 +109,10 @@ def test_damage_never_lets_a_robot_cross_a_missing_edge():
 
 
 def test_physics_needs_a_valid_physics_table():
-    sc = load_scenario("small", {"world": "physics", "physics.speed": 0})
     from edlc.sim.scenario import ScenarioError
-    from edlc.sim.worlds.graph import GraphWorld
 
-    with pytest.raises(ScenarioError, match=r"^small: physics.speed: must be > 0$"):
-        PhysicsTerrain(GraphWorld(sc.generate_graph(np.random.default_rng(0))), sc)
+    with pytest.raises(ScenarioError, match=r"^override: physics.speed: must be > 0$"):
+        load_scenario("small", {"world": "physics", "physics.speed": 0})  # refused as it loads
 
 
 # ------------------------------------------------------------------------------ CLI

@@ -87,20 +87,21 @@ def test_preset_toml_round_trip(name):
     description=st.text(max_size=40),
     robots=st.integers(1, 10_000),
     seed=st.integers(0, 2**63 - 1),
-    dt=st.floats(min_value=1e-9, max_value=1e9),
+    dt=st.floats(min_value=1e-9, max_value=1e5),  # 25,000 ticks of 1e5 s: within int64 ns
     locate=st.floats(0, 1),
     reward=st.floats(allow_nan=False, allow_infinity=False),
     noise=st.none() | st.floats(0, 1e6),
     events=st.lists(
         st.tuples(st.booleans(), st.integers(1, 100), st.floats(0, 1), st.floats(0, 1)), max_size=3
     ),
-    physics=st.dictionaries(
-        st.text(min_size=1, max_size=8),
-        st.integers(-5, 5)
-        | st.text(max_size=5)
-        | st.lists(st.floats(allow_nan=False), max_size=3)
-        | st.dictionaries(st.text(min_size=1, max_size=4), st.booleans(), max_size=2),
-        max_size=3,
+    physics=st.fixed_dictionaries(
+        {},
+        optional={
+            "substeps": st.integers(1, 10_000),
+            "speed": st.integers(1, 100) | st.floats(0.01, 1e6),  # an int stays an int
+            "collisions": st.booleans(),
+            "arrival_radius": st.floats(0.01, 1e3),
+        },
     ),
 )
 def test_toml_round_trip_is_exact(

@@ -22,6 +22,7 @@ from pydantic import (
     ConfigDict,
     Field,
     SerializerFunctionWrapHandler,
+    field_validator,
     model_serializer,
     model_validator,
 )
@@ -29,6 +30,7 @@ from pydantic import (
 from edlc.errors import EdlcError
 from edlc.sim.generate import damage, default_sites, generate_graph, teacher_map
 from edlc.sim.scenario.canonical import dump_toml
+from edlc.sim.scenario.physics import PhysicsParams
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     import numpy as np
@@ -45,6 +47,7 @@ __all__ = [
     "TeacherMapParams",
     "VictimParams",
     "apply_overrides",
+    "check_depth",
     "validate_data",
 ]
 
@@ -64,6 +67,14 @@ MAX_TICKS = 1_000_000
 """Most ticks per episode."""
 MAX_EPISODES = 100_000
 """Most episodes."""
+MIN_DT = 1e-9
+"""Shortest tick (seconds): recordings time messages in whole ns (``tick * dt_ns``)."""
+MAX_DT = 1_000_000
+"""Longest tick (seconds, 11.6 days): the longest a recording may declare."""
+MAX_TIME_NS = 2**63 - 1
+"""Latest message time of a run in ns (about 292 years of simulated time): an int64."""
+MAX_DEPTH = 32
+"""Most levels of nested tables and arrays in scenario data (a valid scenario has 3)."""
 
 
 class ScenarioError(EdlcError):
@@ -250,7 +261,7 @@ class Scenario(_Model):
         le=2**63 - 1,
         description="seed of the world (graph, teacher maps, damage); default: seed",
     )
-    dt: float = Field(1.0, gt=0, description="seconds per tick")
+    dt: float = Field(1.0, ge=MIN_DT, le=MAX_DT, description="seconds per tick")
     world: Literal["graph", "physics"] = "graph"
     failure_penalty: float = Field(100.0, ge=0)
     graph: GraphParams = GraphParams()
@@ -259,7 +270,19 @@ class Scenario(_Model):
     damage: tuple[DamageEvent, ...] = Field((), strict=False)  # TOML gives an array
     students: StudentParams = StudentParams()
     channel: ChannelParams = ChannelParams()
-    physics: dict[str, Any] = Field(default_factory=dict, description="physics world settings")
+    physics: dict[str, Any] = Field(
+        default_factory=dict,
+        description="physics world settings (edlc.sim.scenario.physics.PhysicsParams)",
+    )
+
+    @field_validator("physics")
+    @classmethod
+    def _physics_table(cls, value: dict[str, Any]) -> dict[str, Any]:
+        # checked strictly whatever the world; kept as written (the recorded form is unchanged)
+        problems = PhysicsParams.problems(value)
+        if problems:
+            raise ValueError("; ".join(problems))
+        return value
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
@@ -268,7 +291,17 @@ class Scenario(_Model):
         for i, event in enumerate(self.damage):
             if event.after_episode is not None and event.after_episode > self.episodes:
                 raise ValueError(f"damage.{i}.after_episode: must be <= episodes ({self.episodes})")
+        if self.total_ticks * self.dt_ns > MAX_TIME_NS:
+            raise ValueError(
+                "dt: episodes * ticks * dt must be at most 2**63 ns (about 292 years) of "
+                f"simulated time, not {self.total_ticks * self.dt:.3g} s"
+            )
         return self
+
+    @property
+    def dt_ns(self) -> int:
+        """Length of a tick in whole ns (messages are recorded at ``tick * dt_ns``)."""
+        return round(self.dt * 1e9)
 
     @property
     def n_sites(self) -> int:
@@ -321,6 +354,8 @@ class Scenario(_Model):
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
+        except RecursionError:
+            raise ScenarioError(f"{source}: invalid TOML: nested too deeply") from None
         return validate_data(data, source)
 
     def digest(self) -> str:
@@ -393,24 +428,51 @@ def validate_data(
     """
     from pydantic import ValidationError
 
+    check_depth(data, source)
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
         parts = []
         for err in exc.errors():
-            loc = ".".join(str(p) for p in err["loc"])
-            msg = _describe(err)
-            located = _LOCATED.match(msg) if err["type"] == "value_error" else None
-            if located:  # cross-field checks name their field at the start of the message
-                loc = ".".join(p for p in (loc, located[1]) if p)
-                msg = located[2]
-            label = source
-            for k in overridden or ():
-                if loc == k or loc.startswith(k + "."):
-                    label = overridden[k] if isinstance(overridden, Mapping) else "override"
-                    break
-            parts.append(f"{label}: {loc}: {msg}" if loc else f"{label}: {msg}")
+            at = ".".join(str(p) for p in err["loc"])
+            described = _describe(err)
+            # a check may report several problems, "; "-separated, each naming its field first
+            for msg in described.split("; ") if err["type"] == "value_error" else [described]:
+                loc = at
+                located = _LOCATED.match(msg) if err["type"] == "value_error" else None
+                if located:  # cross-field checks name their field at the start of the message
+                    loc = ".".join(p for p in (at, located[1]) if p)
+                    msg = located[2]
+                label = source
+                for k in overridden or ():
+                    if loc == k or loc.startswith(k + "."):
+                        label = overridden[k] if isinstance(overridden, Mapping) else "override"
+                        break
+                parts.append(f"{label}: {loc}: {msg}" if loc else f"{label}: {msg}")
         raise ScenarioError("; ".join(parts)) from None
+
+
+def check_depth(data: Any, source: str, limit: int = MAX_DEPTH) -> None:
+    """Refuse data nested more than ``limit`` levels (measured without recursion).
+
+    Raises:
+        ScenarioError: e.g. ``deep.toml: physics: nested more than 32 levels deep``.
+    """
+    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
+    while stack:
+        value, level, top = stack.pop()
+        if isinstance(value, dict):
+            items = value.items()
+        elif isinstance(value, list | tuple):
+            items = enumerate(value)  # type: ignore[assignment]
+        else:
+            continue
+        if level >= limit:
+            where = f"{top}: " if top else ""
+            raise ScenarioError(f"{source}: {where}nested more than {limit} levels deep")
+        for key, child in items:
+            if isinstance(child, dict | list | tuple):
+                stack.append((child, level + 1, top or str(key)))
 
 
 def apply_overrides(

@@ -19,7 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from edlc.sim.scenario.model import Scenario, ScenarioError
+from edlc.sim.scenario.model import Scenario, ScenarioError, check_depth
 
 __all__ = ["MAX_BASE_CHAIN", "PRESETS", "preset", "preset_names", "resolve"]
 
@@ -128,6 +128,9 @@ def _read_file(path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
         raise ScenarioError(f"{label}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: invalid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ScenarioError(f"{label}: invalid TOML: nested too deeply") from None
+    check_depth(data, label)  # before the merge below (recursive) and the model
     if not data:
         raise ScenarioError(f'{label}: empty scenario file (give at least base = "small")')
     base = data.pop("base", None)

@@ -59,12 +59,23 @@ def _figure(rows: int = 1, height: float = _SIZE[1]) -> tuple[Any, Any]:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    """Write the figure as ``path`` (PNG) and beside it as SVG, both without dates or salt."""
+    """Write the figure as ``path`` (PNG) and beside it as SVG, both without dates or salt.
+
+    Each goes through a temporary file renamed over the old one: a complete plot is never
+    replaced by a half-written one.
+    """
     import matplotlib
 
-    fig.savefig(path, format="png", dpi=_DPI, metadata={"Software": None})
-    with matplotlib.rc_context({"svg.hashsalt": "edlc", "svg.fonttype": "none"}):
-        fig.savefig(path.with_suffix(".svg"), format="svg", metadata={"Date": None})
+    from edlc.record.output import atomic_path
+
+    kept = "the report is not complete (its index.html was not written)"
+    with atomic_path(path, fsync=False, kept=kept) as tmp:
+        fig.savefig(tmp, format="png", dpi=_DPI, metadata={"Software": None})
+    with (
+        matplotlib.rc_context({"svg.hashsalt": "edlc", "svg.fonttype": "none"}),
+        atomic_path(path.with_suffix(".svg"), fsync=False, kept=kept) as tmp,
+    ):
+        fig.savefig(tmp, format="svg", metadata={"Date": None})
     return path
 
 

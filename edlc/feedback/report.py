@@ -30,6 +30,7 @@ import pandas as pd
 from edlc.feedback.html import RunSection, render_index
 from edlc.feedback.metrics import RunMetrics, metrics_long, summary_table
 from edlc.feedback.tables import Table, combined_table, run_tables
+from edlc.record.output import atomic_path, make_folder
 
 __all__ = ["jsonable", "metrics_json", "print_report", "run_dir_names", "write_report"]
 
@@ -46,16 +47,27 @@ def run_dir_names(metrics: Sequence[RunMetrics]) -> list[str]:
     return names
 
 
+_KEPT = "the report is not complete (its index.html was not written)"
+"""What a report whose write the file system refused keeps."""
+
+
 def _write_frame(frame: pd.DataFrame, stem: Path) -> list[Path]:
     csv, parquet = stem.with_suffix(".csv"), stem.with_suffix(".parquet")
-    frame.to_csv(csv, index=False)
-    frame.to_parquet(parquet, engine="pyarrow", index=False)
+    with atomic_path(csv, fsync=False, kept=_KEPT) as tmp:
+        frame.to_csv(tmp, index=False)
+    with atomic_path(parquet, fsync=False, kept=_KEPT) as tmp:
+        frame.to_parquet(tmp, engine="pyarrow", index=False)
     return [csv, parquet]
 
 
-def _write_json(data: Any, path: Path) -> Path:
-    path.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
+def _write_text(text: str, path: Path) -> Path:
+    with atomic_path(path, fsync=False, kept=_KEPT) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return path
+
+
+def _write_json(data: Any, path: Path) -> Path:
+    return _write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n", path)
 
 
 def write_report(
@@ -68,14 +80,19 @@ def write_report(
         out_dir: The directory (created if needed; files of an earlier report are replaced).
         plots: Write the PNG plots (and show them on the page).
 
+    Every file is written to a temporary name in its folder and renamed over the old one when
+    complete, ``index.html`` last: a complete file is never replaced by a half-written one.
+
     Returns:
         The path of ``index.html``.
 
     Raises:
-        OSError: A file cannot be written.
+        OutputError: The file system refused a write (a full disk, a read-only folder): the
+            file named, the files not yet written as they were.
+        OSError: Another error of the file system.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out / "index.html")
     sections = []
     for m, name in zip(metrics, run_dir_names(metrics), strict=True):
         d = out / name
@@ -109,15 +126,13 @@ def write_report(
         combined_image = "rewards.png"
     combined = combined_table(metrics) if len(metrics) > 1 else None
     index = out / "index.html"
-    index.write_text(
-        render_index(
-            sections,
-            combined,
-            combined_image,
-            ["summary.csv", "summary.parquet", "summary.json", "metrics.csv", "metrics.parquet"],
-        )
+    page = render_index(
+        sections,
+        combined,
+        combined_image,
+        ["summary.csv", "summary.parquet", "summary.json", "metrics.csv", "metrics.parquet"],
     )
-    return index
+    return _write_text(page, index)  # last: it names only files that are complete
 
 
 def _rich_table(table: Table) -> Any:

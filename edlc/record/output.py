@@ -140,7 +140,14 @@ def is_write_error(exc: BaseException) -> bool:
 
 
 def _reason(exc: OSError) -> str:
-    text = exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
+    """``no space left on device``: the system's words for the errno.
+
+    A library's own text (pyarrow's, say) tells the same at greater length.
+    """
+    if exc.errno:
+        text = os.strerror(exc.errno)
+    else:
+        text = exc.strerror or " ".join(str(exc).split()) or type(exc).__name__
     return text[:1].lower() + text[1:]
 
 
@@ -326,12 +333,20 @@ def _temp_path(path: Path) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator[Path]:
+def atomic_path(
+    path: str | os.PathLike[str], *, fsync: bool = True, kept: str | None = None
+) -> Iterator[Path]:
     """A temporary path to write ``path`` through; renamed over ``path`` if the block succeeds.
 
     The temporary file (``.NAME.<pid>-<hex>.tmp`` in the same folder) is created with ``O_EXCL``
     before the block; the block writes it by name (e.g. ``frame.to_csv(tmp)``). On any error it
     is removed and ``path`` stays as it was.
+
+    Args:
+        path: The file to write.
+        fsync: Flush the file and the folder entry to disk before and after the rename.
+        kept: What the error of a refused write says was kept (default: ``path`` is as it was,
+            or nothing was written).
 
     Raises:
         OutputError: The file system refused the write (``path`` is untouched).
@@ -351,7 +366,8 @@ def atomic_path(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator
     except OSError as exc:
         if not is_write_error(exc):
             raise
-        kept = f"{target} is as it was" if target.exists() else "nothing was written"
+        if kept is None:
+            kept = f"{target} is as it was" if target.exists() else "nothing was written"
         raise write_failure(target, exc, kept) from None
     if fsync:
         fsync_dir(target.parent)

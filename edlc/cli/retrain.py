@@ -38,8 +38,11 @@ def retrain_command(
       edlc retrain runs/paper-catastrophic-dp-s0.mcap --teacher dp
       edlc retrain runs/a.mcap runs/b.mcap -t dp --from deployed
     """
+    from edlc.lifecycle.registry.model import check_name
     from edlc.lifecycle.retrain import retrain_runs
 
+    if name is not None:  # "" is no name (not "the teacher's"): refused before any work
+        check_name(name)
     for path in runs:
         if not path.is_file():
             raise FileNotFoundError(2, "No such file", str(path))

@@ -37,7 +37,7 @@ __all__ = [
     "parse_spec",
 ]
 
-_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
+_NAME = re.compile(r"\A[A-Za-z][A-Za-z0-9_.-]{0,63}\Z")  # \Z: "dp\n" is no name
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 RESERVED_REFS = frozenset({"latest"})
 DEFAULT_ALIAS = "deployed"

@@ -23,6 +23,7 @@ version with that digest.
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
@@ -48,6 +49,7 @@ from edlc.lifecycle.registry.model import (
     json_safe,
     parse_spec,
 )
+from edlc.record.output import refused_writes
 from edlc.teachers.artifacts import (
     ArtifactError,
     artifact_digest,
@@ -356,10 +358,19 @@ class Registry:
                 artifact_meta=meta,
                 path=vdir / str(version),
             )
-            tmp = store.make_temp_dir(vdir, str(version))
-            store.write_new_file(tmp / "artifact.npz", data)
-            store.write_new_file(tmp / "manifest.json", store.dumps_json(info.to_manifest()))
-            store.publish_dir(tmp, vdir / str(version), pause_point="version-written")
+            dest = vdir / str(version)
+            with refused_writes(dest, f"version {version} was not published"):
+                tmp = store.make_temp_dir(vdir, str(version))
+                try:
+                    store.write_new_file(tmp / "artifact.npz", data)
+                    store.write_new_file(
+                        tmp / "manifest.json", store.dumps_json(info.to_manifest())
+                    )
+                    store.publish_dir(tmp, dest, pause_point="version-written")
+                except BaseException:  # e.g. a full disk: the space of the half version back
+                    if tmp.exists():
+                        shutil.rmtree(tmp, ignore_errors=True)
+                    raise
         return info
 
     def set_alias(self, name: str, alias: str, version: Ref, *, action: str = "set") -> AliasMove:

@@ -9,6 +9,9 @@
   :class:`RegistryLock` object), taken by every writer; readers need no lock.
 * Temp names start with ``.tmp-``; readers ignore them and writers remove leftovers of killed
   processes while holding the lock (a live writer holds the lock, so any leftover is stale).
+* A write the file system refuses (a full disk, a read-only folder) is one
+  :class:`~edlc.record.output.OutputError` line naming the file and saying what was kept; a
+  version whose files could not be written is removed at once (nothing is published).
 
 Test hook: ``EDLC_REGISTRY_TEST_PAUSE="point:seconds[,point:seconds]"`` makes :func:`pause`
 print ``edlc-registry-paused <point>`` to stderr and sleep at that point (``version-written``:
@@ -37,6 +40,7 @@ from edlc.lifecycle.registry.model import (
     RegistryCorruptError,
     RegistryLockedError,
 )
+from edlc.record.output import refused_writes
 
 __all__ = [
     "PAUSE_ENV",
@@ -105,21 +109,22 @@ def atomic_write_bytes(
         pause_point: Test-hook point between writing the temp file and the replace.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f"{TEMP_PREFIX}{path.name}-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, READONLY if readonly else FILE_MODE)  # mkstemp makes 0600
-        if pause_point:
-            pause(pause_point)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    fsync_dir(path.parent)
+    with refused_writes(path):
+        fd, tmp = tempfile.mkstemp(prefix=f"{TEMP_PREFIX}{path.name}-", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, READONLY if readonly else FILE_MODE)  # mkstemp makes 0600
+            if pause_point:
+                pause(pause_point)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+        fsync_dir(path.parent)
 
 
 def dumps_json(obj: Any) -> bytes:
@@ -171,15 +176,16 @@ def append_jsonl(path: Path, record: Any) -> None:
     unreadable line (skipped by :func:`read_jsonl`) and never merges with the new record.
     """
     line = json.dumps(record, sort_keys=True, allow_nan=False).encode() + b"\n"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_APPEND, 0o644)
-    try:
-        size = os.fstat(fd).st_size
-        if size and os.pread(fd, 1, size - 1) != b"\n":
-            line = b"\n" + line
-        os.write(fd, line)
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    with refused_writes(path, "the line was not added (a torn one is skipped when read)"):
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_APPEND, 0o644)
+        try:
+            size = os.fstat(fd).st_size
+            if size and os.pread(fd, 1, size - 1) != b"\n":
+                line = b"\n" + line
+            os.write(fd, line)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def read_jsonl(path: Path) -> list[Any]:

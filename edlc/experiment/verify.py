@@ -64,14 +64,29 @@ class VerifyResult:
 
 
 def iter_messages(data: bytes | Path) -> Iterator[tuple[str, str, int, bytes]]:
-    """``(topic, schema name, log_time, payload)`` of every message, in file order."""
+    """``(topic, schema name, log_time, payload)`` of every message, in file order.
+
+    Raises:
+        DamagedRecordingError: A record cannot be read (mcap's errors, and those of a damaged
+            chunk's compression or layout, become this one line naming the file).
+    """
     from mcap.reader import make_reader
 
+    from edlc.record.errors import DamagedRecordingError
+
+    name = "the re-simulated recording" if isinstance(data, bytes) else str(data)
     stream = io.BytesIO(data) if isinstance(data, bytes) else open(data, "rb")  # noqa: SIM115
     with stream:
-        reader = make_reader(stream)
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            yield channel.topic, schema.name if schema else "", message.log_time, message.data
+        try:
+            reader = make_reader(stream)
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                yield channel.topic, schema.name if schema else "", message.log_time, message.data
+        except Exception as exc:  # McapError, struct.error, a bad compression: a damaged record
+            why = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise DamagedRecordingError(
+                f"{name}: a damaged record stops the reading ({why}); "
+                "`edlc recover` it to a new file first"
+            ) from None
 
 
 def _decode(schema: str, payload: bytes) -> Any:
@@ -153,13 +168,18 @@ def recorded_config(path: Path) -> tuple[Run, RunConfig]:
     """The run recorded in ``path`` (no messages read) and its configuration.
 
     Raises:
-        EdlcError: The file is incomplete or does not hold a re-simulable run.
+        EdlcError: The file is incomplete or damaged, or does not hold a re-simulable run.
     """
     from edlc.record import read_run  # pandas: only when re-simulating
 
     recorded = read_run(path, topics=[], warn=False)
     if not recorded.complete:
         raise EdlcError(f"{path}: the recording is incomplete; `edlc recover` it first")
+    if recorded.damaged:  # e.g. a damaged summary or a copied chunk: no exact comparison
+        raise EdlcError(
+            f"cannot verify a damaged recording: {'; '.join(recorded.warnings)}; "
+            "`edlc recover` it to a new file first"
+        )
     data = recorded.info.config
     if not data or "scenario" not in data:
         raise EdlcError(f"{path}: no edlc run configuration in the file (edlc.run metadata)")

@@ -6,10 +6,17 @@ schemas are parsed with the generated classes; per-element arrays become columns
 Long format: one row per robot per tick for ``edlc.SwarmState``, per event for
 ``edlc.RewardEvents``, per message for ``edlc.TeacherMessages``, per edge for graphs and teacher
 models, per visit for ``edlc.XbtTrace``, per point for ``foxglove.PointCloud``.
+
+Recorded values are not trusted, and they are checked here, once, for every reader: a channel
+whose messages cannot be what its topic and schema require (:func:`unfit_channel`: a known schema
+under another message encoding than ``protobuf``, a standard edlc topic with another schema) has
+all its messages skipped, and a topic of a known schema always decodes to the columns of that
+schema (no rows when nothing decodes), so no reader meets a table without a field it indexes.
 """
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -23,7 +30,15 @@ from mcap_protobuf.decoder import DecoderFactory
 from edlc.record import schemas as S
 from edlc.record.errors import InvalidRecordError
 
-__all__ = ["DEFAULT_TABLE", "decode_messages", "decode_tables", "parse_messages"]
+__all__ = [
+    "DEFAULT_TABLE",
+    "PROTOBUF",
+    "decode_messages",
+    "decode_tables",
+    "parse_messages",
+    "topic_schema",
+    "unfit_channel",
+]
 
 DEFAULT_TABLE = "default"
 Tables = dict[str, pd.DataFrame]
@@ -289,6 +304,10 @@ def _point_dtype(cloud: Any) -> np.dtype:
     )
 
 
+_POINT_REQUIRED = frozenset(("x", "y"))
+"""The point fields every reader of positions indexes: a layout without them does not decode."""
+
+
 def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     blocks = []
     for p in parsed:  # per message (a vectorised frombuffer each)
@@ -299,8 +318,9 @@ def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     cols: dict[str, Any] = {"tick": np.repeat(ticks, n), "robot": _index_within(n)}
     layouts = Counter(b.dtype.names for b in blocks)
     names = layouts.most_common(1)[0][0] if blocks else ("x", "y", "z")
-    odd = [i for i, b in enumerate(blocks) if b.dtype.names != names]
-    if odd:  # one layout for the topic: a damaged message may have another
+    fit = set(names or ()) >= _POINT_REQUIRED
+    odd = [i for i, b in enumerate(blocks) if not fit or b.dtype.names != names]
+    if odd:  # one layout for the topic, with x and y: a damaged message may have another
         raise _BadMessages(odd)
     for name in names or ():
         cols[name] = (
@@ -339,11 +359,79 @@ _FOXGLOVE: dict[str, tuple[Any, Callable[[Sequence[Any], np.ndarray], Tables]]] 
 }
 
 
+PROTOBUF = "protobuf"
+"""The message encoding of every own and Foxglove schema (the only one they decode from)."""
+
+_KNOWN = frozenset(_OWN) | frozenset(_FOXGLOVE)
+_TOPIC_SCHEMAS = {
+    S.GRAPH_TOPIC: "edlc.GraphSnapshot",
+    S.EVENTS_TOPIC: "edlc.WorldEvent",
+    S.STATE_TOPIC: "edlc.SwarmState",
+    S.REWARDS_TOPIC: "edlc.RewardEvents",
+    S.MESSAGES_TOPIC: "edlc.TeacherMessages",
+    S.EPISODES_TOPIC: "edlc.EpisodeSummary",
+    S.SAMPLES_TOPIC: "edlc.SampleBatch",
+    S.TRACE_TOPIC: "edlc.XbtTrace",
+}
+_PATTERN_SCHEMAS = (
+    (re.compile(r"/swarm/(?:[0-9]+/)?poses"), "foxglove.PointCloud"),
+    (re.compile(r"/teachers/[^/]+/model"), "edlc.TeacherModel"),
+)
+
+
+def topic_schema(topic: str) -> str | None:
+    """The schema a standard edlc topic requires (``/episodes``: ``edlc.EpisodeSummary``).
+
+    Readers index the tables of these topics by name (``run.frame("/episodes")["reward"]``), so
+    their messages must be of that schema. ``None`` for other topics (any schema; ``/log`` is
+    left open too, as a name other tools use).
+    """
+    if topic in _TOPIC_SCHEMAS:
+        return _TOPIC_SCHEMAS[topic]
+    for pattern, name in _PATTERN_SCHEMAS:
+        if pattern.fullmatch(topic):
+            return name
+    return None
+
+
+def unfit_channel(topic: str | None, schema: Schema | None, encoding: str) -> str | None:
+    """Why no message of a channel can decode as its topic and schema require (``None``: fit).
+
+    The one check of the channels: every decode (:func:`parse_messages`, :func:`decode_tables`)
+    skips all messages of an unfit channel, and :class:`~edlc.record.Run` names the reason in
+    its warning.
+
+    Args:
+        topic: The channel's topic (``None``: no topic requirement).
+        schema: The channel's schema.
+        encoding: The channel's message encoding.
+
+    Returns:
+        The reason in words (``"its message encoding is 'cbor', not 'protobuf'"``), or ``None``.
+    """
+    name = schema.name if schema is not None else ""
+    need = topic_schema(topic) if topic is not None else None
+    if need is not None and name != need:
+        return f"its schema is {name or 'none'!r}, not {need} as the topic requires"
+    if name in _KNOWN and encoding != PROTOBUF:
+        return f"its message encoding is {encoding!r}, not {PROTOBUF!r} as {name} requires"
+    return None
+
+
+def _empty_tables(name: str) -> Tables:
+    """The tables of a known schema with no rows (its columns and dtypes); else ``tick`` only."""
+    if name in _OWN:
+        return _OWN[name]([])
+    if name in _FOXGLOVE:
+        return _FOXGLOVE[name][1]([], np.zeros(0, dtype=np.int64))
+    return {DEFAULT_TABLE: _frame({"tick": np.zeros(0, dtype=np.int64)})}
+
+
 def _parser(schema: Schema | None, encoding: str) -> Callable[[bytes], Any] | None:
     """How to parse one payload: the own/Foxglove class, a decoder from the schema, or none."""
     name = schema.name if schema is not None else ""
     cls = S.OWN_SCHEMAS.get(name) or _FOXGLOVE.get(name, (None,))[0]
-    if cls is not None and encoding == "protobuf":
+    if cls is not None and encoding == PROTOBUF:
         return cls.FromString  # type: ignore[no-any-return]
     if schema is None:
         return None
@@ -356,10 +444,21 @@ def _parser(schema: Schema | None, encoding: str) -> Callable[[bytes], Any] | No
 
 
 def parse_messages(
-    schema: Schema | None, encoding: str, messages: Sequence[Message]
+    schema: Schema | None,
+    encoding: str,
+    messages: Sequence[Message],
+    topic: str | None = None,
 ) -> tuple[list[Any], list[Message], int]:
-    """Parse payloads, skipping those that do not parse: ``(parsed, their messages, skipped)``."""
+    """Parse payloads, skipping those that do not parse: ``(parsed, their messages, skipped)``.
+
+    Every message of an unfit channel (:func:`unfit_channel`) is skipped.
+
+    Raises:
+        InvalidRecordError: The schema is damaged (its descriptors do not load).
+    """
     parse = _parser(schema, encoding)
+    if unfit_channel(topic, schema, encoding) is not None:
+        return [], [], len(messages)
     if parse is None:
         return [m.data for m in messages], list(messages), 0
     try:
@@ -376,15 +475,22 @@ def parse_messages(
     return parsed, kept, len(messages) - len(kept)
 
 
-def decode_messages(schema: Schema | None, encoding: str, messages: Sequence[Message]) -> list[Any]:
+def decode_messages(
+    schema: Schema | None,
+    encoding: str,
+    messages: Sequence[Message],
+    topic: str | None = None,
+) -> list[Any]:
     """Decode messages to protobuf objects (own/Foxglove classes, else from the stored schema).
 
-    Payloads that do not parse are skipped (:func:`parse_messages` counts them).
+    Payloads that do not parse are skipped (:func:`parse_messages` counts them), and so is every
+    message of an unfit channel (:func:`unfit_channel`).
 
     Args:
         schema: The channel's schema (``None`` for schemaless channels).
         encoding: The channel's message encoding.
         messages: The messages.
+        topic: The channel's topic (checked against :func:`topic_schema`; ``None``: not).
 
     Returns:
         Decoded messages; for non-protobuf channels, the raw payloads.
@@ -392,7 +498,7 @@ def decode_messages(schema: Schema | None, encoding: str, messages: Sequence[Mes
     Raises:
         InvalidRecordError: The schema is damaged.
     """
-    return parse_messages(schema, encoding, messages)[0]
+    return parse_messages(schema, encoding, messages, topic)[0]
 
 
 def _tables(
@@ -412,19 +518,26 @@ def _tables(
 
 
 def decode_tables(
-    schema: Schema | None, encoding: str, messages: Sequence[Message], dt_ns: int
+    schema: Schema | None,
+    encoding: str,
+    messages: Sequence[Message],
+    dt_ns: int,
+    topic: str | None = None,
 ) -> tuple[Tables, int]:
     """Decode the messages of one topic into its tables (``"default"`` is always present).
 
     Recorded values are not trusted: a message that does not parse, or whose values do not make
     rows (arrays of different lengths, out-of-range numbers, a bad point layout), is skipped and
-    counted; the others are decoded.
+    counted; the others are decoded. Every message of an unfit channel (:func:`unfit_channel`)
+    is skipped, and its tables are those of the schema its topic requires (or of its own known
+    schema), with no rows: a known schema's tables always have its columns.
 
     Args:
         schema: The channel's schema.
         encoding: The channel's message encoding.
         messages: The topic's messages in file order.
         dt_ns: Tick duration, to derive ``tick`` from ``log_time`` where the message has none.
+        topic: The channel's topic (checked against :func:`topic_schema`; ``None``: not).
 
     Returns:
         ``(tables, skipped)``: table name -> DataFrame, and the number of messages skipped.
@@ -433,7 +546,10 @@ def decode_tables(
         InvalidRecordError: The schema is damaged.
     """
     name = schema.name if schema is not None else ""
-    parsed, kept, skipped = parse_messages(schema, encoding, messages)
+    parsed, kept, skipped = parse_messages(schema, encoding, messages, topic)
+    if unfit_channel(topic, schema, encoding) is not None:
+        need = topic_schema(topic) if topic is not None else None
+        return _empty_tables(need or name), skipped
     alone_checked = False
     while True:
         try:

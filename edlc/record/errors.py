@@ -8,6 +8,7 @@ from __future__ import annotations
 from edlc.errors import EdlcError
 
 __all__ = [
+    "DamagedRecordingError",
     "IncompleteRecordingWarning",
     "InvalidRecordError",
     "NotMcapError",
@@ -32,6 +33,14 @@ class NotMcapError(RecordError):
 
 class InvalidRecordError(RecordError, ValueError):
     """A value handed to the recorder cannot be recorded (e.g. arrays of different lengths)."""
+
+
+class DamagedRecordingError(RecordError):
+    """A recording cannot be read the way asked (a damaged record that cannot be stepped over).
+
+    Raised where a file must be read whole and intact (e.g. to verify it); the tolerant readers
+    (:func:`edlc.record.read_run`) skip the damage with a warning instead.
+    """
 
 
 class RecorderClosedError(RecordError):

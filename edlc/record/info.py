@@ -8,11 +8,13 @@ and the summary describes what could be read.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from edlc.record.errors import IncompleteRecordingWarning
 from edlc.record.reader import Run, read_run
 from edlc.record.scan import has_footer
 
@@ -81,7 +83,13 @@ def run_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
     Raises:
         NotMcapError: The file is not an MCAP file.
     """
-    p = Path(path)
+    with warnings.catch_warnings():  # what was skipped is in the summary's "warnings"
+        warnings.simplefilter("ignore", IncompleteRecordingWarning)
+        return _run_summary(Path(path))
+
+
+def _run_summary(p: Path) -> dict[str, Any]:
+    """:func:`run_summary` (its warnings are issued as well as listed)."""
     run: Run | None = None
     head_warnings: list[str] = []
     if has_footer(p):

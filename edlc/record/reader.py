@@ -20,7 +20,7 @@ import pandas as pd
 from mcap.records import Message, Metadata
 
 from edlc.record import schemas as S
-from edlc.record.decode import DEFAULT_TABLE, decode_tables, parse_messages
+from edlc.record.decode import DEFAULT_TABLE, decode_tables, parse_messages, unfit_channel
 from edlc.record.errors import (
     IncompleteRecordingWarning,
     InvalidRecordError,
@@ -127,7 +127,8 @@ class Run:
     Attributes:
         path: The file.
         complete: The file was closed properly (it has a valid summary).
-        damaged: Some records of a complete file could not be read (see ``warnings``).
+        damaged: Some records of a complete file could not be read, or were copies of others,
+            or its summary could not be used (see ``warnings``).
         data_complete: No message is missing (a truncation hit at most the summary).
         warnings: What went wrong while reading (empty for a complete file).
         metadata: Metadata record name -> its (raw, string) key/values.
@@ -199,8 +200,19 @@ class Run:
                 f"{raw.path} is incomplete (no valid summary; {raw.error or 'not closed'}): "
                 f"read by streaming, {len(raw.messages)} messages recovered; {lost}"
             )
+        elif raw.summary_error is not None:
+            self.warnings.append(
+                f"{raw.path}: its summary is damaged ({raw.summary_error}) and was skipped: "
+                "read by streaming"
+            )
         elif raw.streamed:
             self.warnings.append(f"{raw.path} has no summary or chunk index: read by streaming")
+        if raw.duplicate_chunks:
+            self.warnings.append(
+                f"{raw.path}: {len(raw.duplicate_chunks)} duplicated chunk(s) skipped (the first "
+                f"at byte {raw.duplicate_chunks[0]}: a copy of an earlier chunk); their messages "
+                "were read once"
+            )
         if raw.damaged_chunks:
             offset, why = raw.damaged_chunks[0]
             self.warnings.append(
@@ -217,7 +229,12 @@ class Run:
                 "or a log time out of range"
             )
         self.damaged = bool(
-            raw.damaged_chunks or raw.damaged_attachments or raw.stray_messages or late
+            raw.damaged_chunks
+            or raw.damaged_attachments
+            or raw.stray_messages
+            or late
+            or raw.duplicate_chunks
+            or raw.summary_error is not None
         )
 
     def _add_metadata(self, record: Metadata) -> None:
@@ -304,10 +321,11 @@ class Run:
                     channel.message_encoding,
                     self._messages.get(topic, []),
                     self.dt_ns,
+                    topic,
                 )
             except InvalidRecordError as exc:
                 raise InvalidRecordError(f"{self.path}: topic {topic}: {exc}") from None
-            if skipped:
+            if not self._unfit(topic) and skipped:
                 self._damaged(
                     f"{self.path}: topic {topic}: {skipped} damaged message(s) skipped "
                     f"(they do not parse or their values are invalid); the rest was read"
@@ -335,12 +353,27 @@ class Run:
                 self._schemas.get(channel.schema_id),
                 channel.message_encoding,
                 self._messages.get(topic, []),
+                topic,
             )
         except InvalidRecordError as exc:
             raise InvalidRecordError(f"{self.path}: topic {topic}: {exc}") from None
-        if skipped:
+        if not self._unfit(topic) and skipped:
             self._damaged(f"{self.path}: topic {topic}: {skipped} damaged message(s) skipped")
         return parsed
+
+    def _unfit(self, topic: str) -> bool:
+        """Whether the topic's channel is unfit (:func:`~edlc.record.decode.unfit_channel`).
+
+        If it is, warn (once) naming why: none of its messages is read.
+        """
+        channel = self._channels[topic]
+        why = unfit_channel(topic, self._schemas.get(channel.schema_id), channel.message_encoding)
+        if why is None:
+            return False
+        count = len(self._messages.get(topic, ()))
+        what = f"all its {count} message(s) are" if count else "its messages are"
+        self._damaged(f"{self.path}: topic {topic}: damaged channel: {what} skipped ({why})")
+        return True
 
     def _damaged(self, text: str) -> None:
         """Note (once) and warn that part of the file could not be read."""

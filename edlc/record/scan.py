@@ -5,8 +5,9 @@ skips chunks by topic and time. A file without a valid summary (a killed recordi
 copy) is read with mcap's :class:`~mcap.stream_reader.StreamReader` over a *strict* stream: a
 record that is cut off anywhere reads as end-of-file instead of as a short record, so a truncated
 file yields exactly the records that were completely written (every chunk up to the last flush)
-and then stops. Nothing here raises on a damaged file except :class:`NotMcapError` for a file that
-does not start like an MCAP file.
+and then stops. A chunk that repeats an earlier one byte for byte (a copied record) is read once.
+Nothing here raises on a damaged file except :class:`NotMcapError` for a file that does not start
+like an MCAP file.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import json
 import os
 import struct
 import zlib
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -31,6 +33,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     Message,
     Metadata,
     Schema,
@@ -91,6 +94,10 @@ class RawRecording:
             did not decompress or parse (a complete file; its messages are lost, the rest read).
         stray_messages: Messages skipped because their channel is not in the summary.
         damaged_attachments: Attachments of a complete file left out: their CRC does not hold.
+        duplicate_chunks: Offsets of the chunks skipped because they repeat an earlier chunk
+            byte for byte (a copied record: its messages are read once).
+        summary_error: Why the file's summary could not be used although it has a footer
+            (``None``: it was used, or the file has none); the file was then streamed.
     """
 
     path: Path
@@ -111,6 +118,21 @@ class RawRecording:
     damaged_chunks: list[tuple[int, str]] = field(default_factory=list)
     damaged_attachments: list[str] = field(default_factory=list)
     stray_messages: int = 0
+    duplicate_chunks: list[int] = field(default_factory=list)
+    summary_error: str | None = None
+
+
+def _chunk_key(chunk: Chunk) -> tuple[int, int, int, int, str, int, int]:
+    """What identifies a chunk's content: two chunks with the same key are one record copied."""
+    return (
+        chunk.message_start_time,
+        chunk.message_end_time,
+        chunk.uncompressed_size,
+        chunk.uncompressed_crc,
+        chunk.compression,
+        len(chunk.data),
+        zlib.crc32(chunk.data),
+    )
 
 
 def _check_magic(path: Path, f: BinaryIO, size: int) -> None:
@@ -187,7 +209,8 @@ def _seeking(
                 else {c.id for c in raw.channels.values() if c.topic in wanted}
             )
             raw.messages = _chunk_messages(raw, f, summary.chunk_indexes, ids, start, end)
-    except Exception:  # a damaged summary: fall back to the streaming read
+    except Exception as exc:  # a damaged summary: fall back to the streaming read
+        raw.summary_error = f"{type(exc).__name__}: {exc}"
         return False
     raw.complete = True
     raw.data_complete = not raw.damaged_chunks
@@ -228,6 +251,7 @@ def _chunk_messages(
     ``raw.damaged_chunks``: its messages are lost, the other chunks are read.
     """
     out: list[Message] = []
+    seen: set[tuple[int, int, int, int, str, int, int]] = set()
     for index in sorted(indexes, key=lambda i: i.chunk_start_offset):
         if start is not None and index.message_end_time < start:
             continue
@@ -242,6 +266,11 @@ def _chunk_messages(
         except Exception as exc:  # CRC mismatch, bad compression, cut records: skip the chunk
             raw.damaged_chunks.append((index.chunk_start_offset, f"{type(exc).__name__}: {exc}"))
             continue
+        key = _chunk_key(chunk)
+        if key in seen:  # a chunk index listed twice, or a chunk copied: its messages once
+            raw.duplicate_chunks.append(index.chunk_start_offset)
+            continue
+        seen.add(key)
         for record in records:
             if not isinstance(record, Message):
                 continue
@@ -257,18 +286,41 @@ def _chunk_messages(
     return out
 
 
+def _unchunked(raw: RawRecording, records: Iterable[McapRecord]) -> Iterator[McapRecord]:
+    """The records with every chunk broken up (CRC checked); a repeated chunk is skipped.
+
+    A chunk starts at ``raw.bytes_read`` (the end of the record read before it).
+    """
+    seen: set[tuple[int, int, int, int, str, int, int]] = set()
+    for record in records:
+        if not isinstance(record, Chunk):
+            yield record
+            continue
+        key = _chunk_key(record)
+        if key in seen:
+            raw.duplicate_chunks.append(raw.bytes_read)
+            continue
+        seen.add(key)
+        yield from breakup_chunk(record, validate_crc=True)
+
+
 def _streaming(
     raw: RawRecording, f: BinaryIO, topics: set[str] | None, start: int | None, end: int | None
 ) -> None:
     """Read record by record until the file ends or a record is damaged."""
     f.seek(0)
     strict = _StrictStream(f, raw.size)
-    reader = StreamReader(strict, validate_crcs=True, record_size_limit=raw.size)  # type: ignore[arg-type]
+    reader = StreamReader(
+        strict,  # type: ignore[arg-type]
+        emit_chunks=True,
+        validate_crcs=True,
+        record_size_limit=raw.size,
+    )
     keep: dict[int, bool] = {}
     raw.streamed = True
     lo, hi = _bounds(raw.dt_ns, start, end)
     try:
-        for record in reader.records:
+        for record in _unchunked(raw, reader.records):
             if isinstance(record, Message):
                 ok = keep.get(record.channel_id)
                 if ok is None:
@@ -344,7 +396,7 @@ def scan(
         raw = RawRecording(path=p, size=size)
         if _has_footer(f, size) and _seeking(raw, f, topics, start, end):
             return raw
-        raw = RawRecording(path=p, size=size)
+        raw = RawRecording(path=p, size=size, summary_error=raw.summary_error)
         _streaming(raw, f, topics, start, end)
         if raw.bytes_read == size and raw.error is None:
             # A closed file without a (usable) summary: complete, but read by streaming.

@@ -11,6 +11,7 @@ among all of them.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,12 @@ class RunInterrupted(EdlcError):
     """A run stopped early (Ctrl-C); the partial recording is complete up to the stop."""
 
 
+@functools.lru_cache(maxsize=len(BUNDLED_DESIGNS))
+def _bundled(path: Path) -> Tree:
+    """A bundled design, read once per process (trees are immutable: frozen nodes, tuples)."""
+    return load(path)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a run is a function of.
@@ -70,7 +77,7 @@ class RunConfig:
     def __post_init__(self) -> None:
         if self.design is None:  # the bundled tree for the scenario's controller
             q = self.scenario.students.controller == "q"
-            object.__setattr__(self, "design", load(DEFAULT_Q_DESIGN if q else DEFAULT_DESIGN))
+            object.__setattr__(self, "design", _bundled(DEFAULT_Q_DESIGN if q else DEFAULT_DESIGN))
 
     @property
     def tree(self) -> Tree:

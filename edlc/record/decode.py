@@ -291,17 +291,35 @@ class _BadMessages(ValueError):
         self.indices = indices
 
 
-def _point_dtype(cloud: Any) -> np.dtype:
-    kinds = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
-    fields = [f for f in cloud.fields if f.type in kinds]
-    return np.dtype(
-        {
-            "names": [f.name for f in fields],
-            "formats": [kinds[f.type] for f in fields],
-            "offsets": [f.offset for f in fields],
-            "itemsize": max(cloud.point_stride, 1),
-        }
-    )
+_POINT_KINDS = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
+"""``foxglove.PackedElementField`` numeric types and their numpy formats."""
+MAX_POINT_STRIDE = 1 << 16
+"""The widest point a layout may declare (edlc writes 12 bytes)."""
+
+
+def point_dtype(cloud: Any) -> np.dtype | None:
+    """The numpy record type of a ``foxglove.PointCloud``'s points, ``None`` if its layout is bad.
+
+    A bad layout: a stride of 0 or above :data:`MAX_POINT_STRIDE`, a field outside the stride,
+    two fields of one name (fields may overlap, as numpy allows). Fields of unknown type are left
+    out. This is the one place a point layout is checked: the tables and ``edlc replay --json``
+    both use it.
+    """
+    fields = [f for f in cloud.fields if f.type in _POINT_KINDS]
+    stride = int(cloud.point_stride)
+    if not 0 < stride <= MAX_POINT_STRIDE:
+        return None
+    try:
+        return np.dtype(
+            {
+                "names": [f.name for f in fields],
+                "formats": [_POINT_KINDS[f.type] for f in fields],
+                "offsets": [int(f.offset) for f in fields],
+                "itemsize": stride,
+            }
+        )
+    except (ValueError, TypeError, OverflowError):  # outside the stride, one name twice
+        return None
 
 
 _POINT_REQUIRED = frozenset(("x", "y"))
@@ -310,10 +328,16 @@ _POINT_REQUIRED = frozenset(("x", "y"))
 
 def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     blocks = []
-    for p in parsed:  # per message (a vectorised frombuffer each)
-        dt = _point_dtype(p)
+    bad = []
+    for i, p in enumerate(parsed):  # per message (a vectorised frombuffer each)
+        dt = point_dtype(p)
+        if dt is None:
+            bad.append(i)
+            dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
         usable = len(p.data) - len(p.data) % dt.itemsize
         blocks.append(np.frombuffer(p.data[:usable], dtype=dt))
+    if bad:  # a layout that is not one: the message does not fit with the others
+        raise _BadMessages(bad)
     n = np.array([len(b) for b in blocks], dtype=np.int64)
     cols: dict[str, Any] = {"tick": np.repeat(ticks, n), "robot": _index_within(n)}
     layouts = Counter(b.dtype.names for b in blocks)

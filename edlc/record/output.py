@@ -345,8 +345,8 @@ def atomic_path(
     Args:
         path: The file to write.
         fsync: Flush the file and the folder entry to disk before and after the rename.
-        kept: What the error of a refused write says was kept (default: ``path`` is as it was,
-            or nothing was written).
+        kept: What the error of a refused write says was kept (default: nothing was written,
+            and ``path`` is as it was).
 
     Raises:
         OutputError: The file system refused the write (``path`` is untouched).
@@ -367,14 +367,14 @@ def atomic_path(
         if not is_write_error(exc):
             raise
         if kept is None:
-            kept = f"{target} is as it was" if target.exists() else "nothing was written"
+            kept = "nothing was written" + (f" ({target} is as it was)" if target.exists() else "")
         raise write_failure(target, exc, kept) from None
     if fsync:
         fsync_dir(target.parent)
 
 
 def write_atomically(
-    path: str | os.PathLike[str], write: Callable[[BinaryIO], None], *, fsync: bool = True
+    path: str | os.PathLike[str], write: Callable[[BinaryIO], object], *, fsync: bool = True
 ) -> None:
     """Write ``path`` with ``write(stream)`` through a temporary file (see :func:`atomic_path`).
 

@@ -128,8 +128,8 @@ class Recorder(TopicWriters, LearningWriters):
         self.dt_ns = int(dt_ns)
         if isinstance(path, str | os.PathLike):
             self.path: Path | None = Path(path)
-            mode = "xb" if exclusive else "wb"
-            self._stream: BinaryIO = open(path, mode)  # noqa: SIM115 - closed in close()
+            opened = open(path, "xb") if exclusive else open(path, "wb")  # noqa: SIM115 - close()
+            self._stream: BinaryIO = opened
             self._owns_stream = True
         else:
             self.path, self._stream, self._owns_stream = None, path, False

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from edlc.record.decode import point_dtype
+
 __all__ = ["message_fields"]
 
 
@@ -23,19 +25,11 @@ def _finite(values: list[float]) -> list[float | None]:
     return [v if math.isfinite(v) else None for v in values]
 
 
-def _point_columns(cloud: Any) -> dict[str, list[float | None]]:
-    kinds = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
-    fields = [f for f in cloud.fields if f.type in kinds]
-    if not fields or cloud.point_stride <= 0:
-        return {}
-    dt = np.dtype(
-        {
-            "names": [f.name for f in fields],
-            "formats": [kinds[f.type] for f in fields],
-            "offsets": [f.offset for f in fields],
-            "itemsize": cloud.point_stride,
-        }
-    )
+def _point_columns(cloud: Any) -> dict[str, list[float | None]] | None:
+    """One list per point field, ``None`` for a layout that is not one (the bytes are kept)."""
+    dt = point_dtype(cloud)
+    if dt is None:
+        return None
     data = cloud.data[: len(cloud.data) - len(cloud.data) % dt.itemsize]
     points = np.frombuffer(data, dtype=dt)
     return {name: _finite(points[name].astype(np.float64).tolist()) for name in dt.names or ()}
@@ -47,7 +41,8 @@ def message_fields(message: Any) -> dict[str, Any]:
     Repeated fields become lists, enums their lower-case names without the type prefix
     (``REWARD_KIND_MOVE`` -> ``"move"``), nested messages dicts, bytes hex strings and
     non-finite floats ``None``. A ``foxglove.PointCloud`` gets its points decoded into one list
-    per field (``x``, ``y``, ``z``) instead of its ``data`` bytes.
+    per field (``x``, ``y``, ``z``) instead of its ``data`` bytes (its bytes, as hex, when its
+    layout is not one).
 
     Args:
         message: A decoded protobuf message.
@@ -58,8 +53,10 @@ def message_fields(message: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in message.DESCRIPTOR.fields:
         if f.name == "data" and message.DESCRIPTOR.full_name == "foxglove.PointCloud":
-            out.update(_point_columns(message))
-            continue
+            columns = _point_columns(message)
+            if columns is not None:  # a bad layout: the bytes as they are (below)
+                out.update(columns)
+                continue
         value = getattr(message, f.name)
         repeated = f.is_repeated
         if f.type == f.TYPE_MESSAGE:

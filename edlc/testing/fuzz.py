@@ -4,11 +4,13 @@ The rule under test: **any** file or input gives an :class:`~edlc.errors.EdlcErr
 prints as one ``error:`` line) or a result, never another exception, and within a time bound.
 
 * :func:`mutate_mcap` makes a damaged MCAP file from a good one: truncation, bit flips, random
-  bytes, zeroed ranges, edited record lengths (container damage, which CRCs may catch), and
-  re-written valid containers whose content is bad: payload bit flips, protobuf-aware edits
-  (extreme scalars, repeated fields cut short, a cleared point layout), damaged schemas and
-  ``edlc.run`` metadata (which no CRC covers). :func:`exercise_run` reads a file the way users do
-  (``read_run``, every topic's frames, what ``edlc info`` prints).
+  bytes, zeroed ranges, edited record lengths (container damage, which CRCs may catch), records
+  copied or moved to another place in the file, and re-written valid containers whose content is
+  bad: payload bit flips, protobuf-aware edits (extreme scalars, repeated fields cut short, a
+  cleared point layout), fields dropped from encoded messages, channels with another message
+  encoding, damaged schemas and ``edlc.run`` metadata (which no CRC covers).
+  :func:`exercise_run` reads a file the way users do (``read_run``, every topic's frames, what
+  ``edlc info`` prints, the messages ``edlc replay --verify`` compares, the replay's views).
 * :func:`mutate_input` makes a malformed scenario, XBT design or sweep file from a good one
   (values of the wrong type, out of range, non-finite, huge, deep nesting, unknown keys, byte
   damage); :func:`exercise_input` loads and checks it as ``edlc simulate``, ``edlc xbt check`` and
@@ -19,6 +21,7 @@ Mutations are drawn from a :class:`numpy.random.Generator`, so a case is reprodu
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import struct
@@ -50,8 +53,16 @@ MCAP_MUTATIONS = (
     "field_edit",
     "schema",
     "metadata",
+    "field_drop",
+    "encoding",
+    "duplicate",
+    "move",
 )
 """The kinds of damage :func:`mutate_mcap` makes."""
+
+_FIRST_KINDS = 9
+"""The kinds of the first fuzz suite (``truncate`` .. ``metadata``): a seed that draws one of them
+makes the same file as before the later kinds were added."""
 
 INPUT_KINDS = ("scenario", "xbt", "sweep")
 """The kinds of input :func:`mutate_input` makes."""
@@ -92,11 +103,18 @@ def _record_starts(data: bytes) -> list[int]:
     return starts
 
 
-def _rewrite(data: bytes, edit: Callable[[str, Any, Any], Any]) -> bytes:
+def _rewrite(
+    data: bytes,
+    edit: Callable[[str, Any, Any], Any],
+    *,
+    channel_edit: Callable[[Any], Any] | None = None,
+    reorder: Callable[[list[Any]], list[Any]] | None = None,
+) -> bytes:
     """Re-write a valid MCAP file record by record with ``edit`` applied (CRCs made valid).
 
     ``edit(kind, record, context)`` returns the record to write (``kind``: ``schema``,
-    ``metadata``, ``message``).
+    ``metadata``, ``message``); ``channel_edit(channel)`` the channel to register, and
+    ``reorder(messages)`` the ``(schema, message)`` pairs in the order to write them.
     """
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
@@ -112,7 +130,8 @@ def _rewrite(data: bytes, edit: Callable[[str, Any, Any], Any]) -> bytes:
     for sid, stored in sorted(summary.schemas.items()):
         schema = edit("schema", stored, None)
         schemas[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
-    for cid, channel in sorted(summary.channels.items()):
+    for cid, stored_channel in sorted(summary.channels.items()):
+        channel = channel_edit(stored_channel) if channel_edit is not None else stored_channel
         channels[cid] = writer.register_channel(
             channel.topic, channel.message_encoding, schemas.get(channel.schema_id, 0)
         )
@@ -121,7 +140,10 @@ def _rewrite(data: bytes, edit: Callable[[str, Any, Any], Any]) -> bytes:
         writer.add_metadata(meta.name, dict(meta.metadata))
     for att in reader.iter_attachments():
         writer.add_attachment(att.log_time, att.create_time, att.name, att.media_type, att.data)
-    for message_schema, _, stored_message in reader.iter_messages(log_time_order=False):
+    pairs = [(s, m) for s, _, m in reader.iter_messages(log_time_order=False)]
+    if reorder is not None:
+        pairs = reorder(pairs)
+    for message_schema, stored_message in pairs:
         message = edit("message", stored_message, message_schema)
         writer.add_message(
             channels[message.channel_id],
@@ -191,17 +213,211 @@ def _field_edit(payload: bytes, schema: Any, rng: np.random.Generator) -> bytes:
     return bytes(message.SerializeToString())
 
 
+def _varint(data: bytes, at: int) -> tuple[int, int]:
+    """The varint at ``at`` and the offset after it (``IndexError`` past the end)."""
+    value, shift = 0, 0
+    while True:
+        byte = data[at]
+        at += 1
+        value |= (byte & 0x7F) << shift
+        if not byte & 0x80 or shift > 63:
+            return value, at
+        shift += 7
+
+
+def _wire_fields(payload: bytes) -> list[tuple[int, bytes]] | None:
+    """``(field number, tag and value bytes)`` of each field of an encoded protobuf message.
+
+    ``None`` when ``payload`` is not a protobuf message (a bad tag, a length past the end).
+    """
+    out, at = [], 0
+    try:
+        while at < len(payload):
+            start = at
+            key, at = _varint(payload, at)
+            number, wire_type = key >> 3, key & 7
+            if wire_type == 0:
+                _, at = _varint(payload, at)
+            elif wire_type == 1:
+                at += 8
+            elif wire_type == 2:
+                length, at = _varint(payload, at)
+                at += length
+            elif wire_type == 5:
+                at += 4
+            else:
+                return None
+            if number == 0 or at > len(payload):
+                return None
+            out.append((number, payload[start:at]))
+    except IndexError:
+        return None
+    return out
+
+
+def _drop_field(payload: bytes, rng: np.random.Generator, number: int | None = None) -> bytes:
+    """``payload`` re-encoded with every occurrence of one field left out.
+
+    The field is ``number`` or one drawn from those present; sometimes (a third of the draws)
+    the field is dropped inside a sub-message instead (a repeated entry, a point layout field).
+    """
+    fields = _wire_fields(payload)
+    if not fields:
+        return payload
+    present = sorted({n for n, _ in fields})
+    if number is None and rng.random() < 1 / 3:
+        nested = [i for i, (_, raw) in enumerate(fields) if raw and raw[0] & 7 == 2]
+        if nested:
+            i = nested[int(rng.integers(len(nested)))]
+            field_number, raw = fields[i]
+            tag_end = _varint(raw, 0)[1]
+            value_start = _varint(raw, tag_end)[1]
+            inner = raw[value_start:]
+            if _wire_fields(inner):
+                dropped = _drop_field(inner, rng)
+                tag = raw[:tag_end]
+                fields[i] = (field_number, tag + _varint_bytes(len(dropped)) + dropped)
+                return b"".join(raw for _, raw in fields)
+    drop = number if number is not None else present[int(rng.integers(len(present)))]
+    return b"".join(raw for n, raw in fields if n != drop)
+
+
+def _varint_bytes(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+_ENCODINGS = ("cbor", "json", "protoBuf", "", "ros1", "flatbuffer", "protobuf ", "\x00")
+"""Message encodings put on a channel in place of ``protobuf``."""
+_SCHEMA_ENCODINGS = ("jsonschema", "", "ros2msg", "protobuf2")
+
+
+def _moved_records(data: bytes, rng: np.random.Generator, copy: bool) -> bytes:
+    """One top-level record copied (``copy``) or moved to another record boundary."""
+    starts = _record_starts(data)
+    if len(starts) < 2:
+        return data
+    ends = [*starts[1:], len(data) - len(b"\x89MCAP0\r\n")]
+    i = int(rng.integers(len(starts)))
+    record = data[starts[i] : ends[i]]
+    rest = data if copy else data[: starts[i]] + data[ends[i] :]
+    bounds = [at for at in [*starts, ends[-1]] if copy or at <= starts[i]] + [
+        at - len(record) for at in [*starts, ends[-1]] if not copy and at >= ends[i]
+    ]
+    at = bounds[int(rng.integers(len(bounds)))]
+    return rest[:at] + record + rest[at:]
+
+
+def _mutate_later_kind(data: bytes, rng: np.random.Generator, kind: str) -> bytes:
+    """A file damaged by one of the kinds after :data:`_FIRST_KINDS` (added in issue 26)."""
+    if kind in ("duplicate", "move") and rng.random() < 0.7:  # container level: bytes moved
+        return _moved_records(data, rng, copy=kind == "duplicate")
+    if kind in ("duplicate", "move"):  # a valid container: a message written twice, or out of order
+
+        def reorder(pairs: list[Any]) -> list[Any]:
+            if not pairs:
+                return pairs
+            i = int(rng.integers(len(pairs)))
+            j = int(rng.integers(len(pairs) + 1))
+            out = list(pairs)
+            if kind == "move":
+                pair = out.pop(i)
+                j = min(j, len(out))
+            else:
+                pair = out[i]
+            out.insert(j, pair)
+            return out
+
+        return _rewrite(data, lambda _k, record, _s: record, reorder=reorder)
+    if kind == "encoding":
+        from mcap.records import Channel, Schema
+
+        every = rng.random() < 0.2
+        chosen = int(rng.integers(1 << 16))
+        encoding = _ENCODINGS[int(rng.integers(len(_ENCODINGS)))]
+        schema_encoding = _SCHEMA_ENCODINGS[int(rng.integers(len(_SCHEMA_ENCODINGS)))]
+        on_schema = rng.random() < 0.25
+        count = [0]
+
+        def channel_edit(channel: Any) -> Any:
+            count[0] += 1
+            if not every and count[0] - 1 != chosen % max(1, _channel_count(data)):
+                return channel
+            return Channel(
+                id=channel.id,
+                schema_id=channel.schema_id,
+                topic=channel.topic,
+                message_encoding=encoding,
+                metadata=dict(channel.metadata),
+            )
+
+        def schema_edit(record_kind: str, record: Any, _schema: Any) -> Any:
+            if record_kind == "schema" and on_schema and record.id % 3 == chosen % 3:
+                return Schema(
+                    id=record.id, name=record.name, encoding=schema_encoding, data=record.data
+                )
+            return record
+
+        return _rewrite(data, schema_edit, channel_edit=channel_edit)
+    # field_drop: a field left out of some messages, or of every message of one channel
+    channel = int(rng.integers(1 << 16)) % max(1, _channel_count(data))
+    whole = rng.random() < 0.4
+    number = int(rng.integers(1, 16))
+    ids = _channel_ids(data)
+
+    def drop(record_kind: str, record: Any, _schema: Any) -> Any:
+        if record_kind != "message":
+            return record
+        if whole and ids and record.channel_id == ids[channel % len(ids)]:
+            record.data = _drop_field(record.data, rng, number)
+        elif not whole and rng.random() < 0.05:
+            record.data = _drop_field(record.data, rng)
+        return record
+
+    return _rewrite(data, drop)
+
+
+def _channel_ids(data: bytes) -> list[int]:
+    from mcap.reader import make_reader
+
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    return sorted(summary.channels) if summary is not None else []
+
+
+def _channel_count(data: bytes) -> int:
+    return len(_channel_ids(data))
+
+
 def mutate_mcap(
     data: bytes, rng: np.random.Generator, kind: str | None = None
 ) -> tuple[str, bytes]:
     """A damaged copy of a valid MCAP file: ``(kind, bytes)``.
+
+    A drawn kind is one of the later kinds (``field_drop`` ...) as often as any other; the draw
+    for that comes from a child generator of ``rng``, so a seed that draws one of the first kinds
+    makes the same file as it did before those were added.
 
     Args:
         data: The good file's bytes.
         rng: Source of the mutation.
         kind: One of :data:`MCAP_MUTATIONS` (default: drawn).
     """
-    kind = kind or MCAP_MUTATIONS[int(rng.integers(len(MCAP_MUTATIONS)))]
+    if kind is None:
+        later = MCAP_MUTATIONS[_FIRST_KINDS:]
+        child = rng.spawn(1)[0]
+        if child.random() < len(later) / len(MCAP_MUTATIONS):
+            kind = later[int(child.integers(len(later)))]
+            return kind, _mutate_later_kind(data, child, kind)
+        kind = MCAP_MUTATIONS[int(rng.integers(_FIRST_KINDS))]
+    if kind in MCAP_MUTATIONS[_FIRST_KINDS:]:
+        return kind, _mutate_later_kind(data, rng, kind)
     n = len(data)
     if kind == "truncate":
         return kind, data[: int(rng.integers(n))]
@@ -269,11 +485,17 @@ def mutate_mcap(
 def exercise_run(path: Path) -> str:
     """Read a run as users do; ``"read"``, or the :class:`~edlc.errors.EdlcError`'s message.
 
-    Every exception that is not an ``EdlcError`` propagates: that is a crash.
+    The outcome is that of :func:`~edlc.record.reader.read_all` and of what ``edlc info``
+    prints. A file they read is then read as ``edlc replay --verify`` compares it (every
+    message, by mcap's own reader) and as ``edlc replay`` shows it (the per-tick views and the
+    JSON records); those may refuse a damaged file with an ``EdlcError`` too (the outcome stays
+    ``"read"``). Every exception that is not an ``EdlcError`` propagates: that is a crash.
     """
     from edlc.errors import EdlcError
+    from edlc.experiment.verify import iter_messages
     from edlc.record.info import format_summary, run_summary
     from edlc.record.reader import read_all
+    from edlc.replay.playback import open_playback
 
     try:
         read_all(path)
@@ -282,6 +504,15 @@ def exercise_run(path: Path) -> str:
             format_summary(run_summary(path))
     except EdlcError as exc:
         return f"error: {exc}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for read in (
+            lambda: sum(1 for _ in iter_messages(path)),
+            lambda: sum(1 for _ in open_playback(path).views()),
+            lambda: sum(1 for _ in open_playback(path).records()),
+        ):
+            with contextlib.suppress(EdlcError):  # a refusal in one line is a fine outcome
+                read()
     return "read"
 
 

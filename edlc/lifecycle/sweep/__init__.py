@@ -171,13 +171,36 @@ def _is_done(st: PointState) -> bool:
     return recorded is not None and recorded == _expected_config(st.point)
 
 
+def _listing(folder: Path) -> set[str] | None:
+    """The names in ``folder`` (empty if it does not exist; ``None`` if it cannot be listed)."""
+    try:
+        return set(os.listdir(folder))
+    except FileNotFoundError:
+        return set()
+    except OSError:
+        return None
+
+
 def survey(sweep: Sweep) -> list[PointState]:
-    """The state of every point on disk (what a sweep would skip and what it would run)."""
+    """The state of every point on disk (what a sweep would skip and what it would run).
+
+    The output folder is listed once: a point costs no file system call unless a file of its own
+    is there (a glob per point would read the whole folder once a point).
+    """
+    names = _listing(sweep.output)
+    partial_of: set[str] | None = None  # the final names some *.partial file may belong to
+    if names is not None:
+        stems = [n.removesuffix(".partial") for n in names if n.endswith(".partial")]
+        partial_of = {*stems, *(stem.rpartition(".")[0] for stem in stems)}
+
+    def there(path: Path) -> bool:
+        return path.exists() if names is None else path.name in names
+
     states: list[PointState] = []
     for point in sweep.points:
         path = sweep.path(point)
         state: State = "pending"
-        if path.exists():
+        if there(path):
             recorded = _recorded_config(path)
             if recorded is None:
                 state = "partial"
@@ -185,9 +208,9 @@ def survey(sweep: Sweep) -> list[PointState]:
                 state = "done"
             else:
                 state = "changed"
-        elif partial_files(path):
+        elif (partial_of is None or path.name in partial_of) and partial_files(path):
             state = "partial"
-        elif error_path(path).exists():
+        elif there(error_path(path)):
             state = "failed"
         states.append(PointState(point, path, state))
     return states

@@ -8,6 +8,7 @@ that a point with an invalid value fails alone. :func:`point_name` gives the poi
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 from collections.abc import Mapping
@@ -16,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.experiment import RunConfig
+    from edlc.xbt.io import Tree
 
 __all__ = ["SPECIAL_KEYS", "SweepPoint", "point_name"]
 
@@ -84,13 +86,18 @@ class SweepPoint:
             ScenarioError: A parameter value is invalid.
         """
         from edlc.experiment import RunConfig
-        from edlc.sim.scenario import Scenario
-        from edlc.xbt.io import loads
+        from edlc.sim.scenario.model import apply_overrides, validate_data
 
-        scenario = Scenario.model_validate(self.base).with_overrides(self.scenario_overrides())
+        # the base is a scenario's to_dict() (spec.py resolves it): the overrides go on a copy and
+        # the result is validated once (what Scenario.with_overrides does, without validating and
+        # dumping the base again for every point)
+        overrides = self.scenario_overrides()
+        data = _copy_along(self.base, overrides)
+        apply_overrides(data, overrides)
+        scenario = validate_data(data, str(self.base.get("name", "scenario")), set(overrides))
         extra: dict[str, Any] = {}
         if self.design is not None:
-            extra["design"] = loads(self.design, "json", filename="<sweep design>")
+            extra["design"] = _design(self.design)
         return RunConfig(
             scenario=scenario,
             teachers=self.teachers,
@@ -99,6 +106,42 @@ class SweepPoint:
             engine=self.engine,
             **extra,
         )
+
+
+def _copy_along(base: dict[str, Any], dotted: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of ``base`` that setting the ``dotted`` keys in leaves ``base`` as it was.
+
+    The tables and arrays on the keys' paths are copied; the rest is shared (validation reads it).
+    """
+    out = dict(base)
+    for key in dotted:
+        node: Any = out
+        for part in str(key).split(".")[:-1]:
+            index: Any = part
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    break  # apply_overrides reports it
+                index = int(part)
+            elif not isinstance(node, dict) or part not in node:
+                break
+            child = node[index]
+            if isinstance(child, dict):
+                child = dict(child)
+            elif isinstance(child, list | tuple):
+                child = list(child)
+            else:
+                break
+            node[index] = child
+            node = child
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _design(text: str) -> Tree:
+    """A sweep's design (JSON text), parsed once per process (trees are immutable)."""
+    from edlc.xbt.io import loads
+
+    return loads(text, "json", filename="<sweep design>")
 
 
 # ---------------------------------------------------------------------------- names

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import difflib
 import itertools
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -38,7 +39,21 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 from edlc.errors import EdlcError
 from edlc.lifecycle.sweep.point import SPECIAL_KEYS, SweepPoint, point_name
 
-__all__ = ["Sweep", "SweepError", "SweepPoint", "SweepSpec", "load_sweep", "point_name"]
+__all__ = [
+    "MAX_POINTS",
+    "Sweep",
+    "SweepError",
+    "SweepPoint",
+    "SweepSpec",
+    "load_sweep",
+    "point_name",
+]
+
+MAX_POINTS = 10_000
+"""Most points a sweep spec may have (its grid's cross product and its ``[[points]]``). Each is a
+whole run (seconds to hours); a larger study is several specs."""
+MAX_DEPTH = 32
+"""Most levels of nested tables and arrays in a spec (a valid one has 4)."""
 
 
 class SweepError(EdlcError):
@@ -94,6 +109,9 @@ class SweepSpec(BaseModel):
         for key, values in grid.items():
             if not values:
                 raise ValueError(f"grid.{key}: must not be empty")
+            if key not in SPECIAL_KEYS:  # a scenario parameter: its name once, its values later
+                _check_scenario_key(f"grid.{key}", key)
+                continue
             for value in values:
                 _check_param(f"grid.{key}", key, value)
         return grid
@@ -169,11 +187,12 @@ def _check_scenario_key(where: str, key: str) -> None:
     from pydantic import BaseModel as Model
 
     from edlc.sim.scenario import Scenario
+    from edlc.sim.scenario.physics import PhysicsParams
 
     model: type[Model] | None = Scenario
     for depth, part in enumerate(key.split(".")):
         if model is None:
-            return  # inside a list or a free-form table (damage.0..., physics.*): checked later
+            return  # inside a list (damage.0...): checked with the point's scenario
         fields = model.model_fields
         if part not in fields:
             names = list(fields) + (list(SPECIAL_KEYS) if depth == 0 else [])
@@ -184,6 +203,8 @@ def _check_scenario_key(where: str, key: str) -> None:
         model = (
             annotation if isinstance(annotation, type) and issubclass(annotation, Model) else None
         )
+        if depth == 0 and part == "physics":
+            model = PhysicsParams  # a plain table in the scenario, checked with this model
 
 
 _MESSAGES = {
@@ -253,12 +274,14 @@ def load_sweep(
         raise SweepError(f"{label}: invalid TOML: {' '.join(str(exc).split())}") from None
     except RecursionError:
         raise SweepError(f"{label}: invalid TOML: nested too deeply") from None
+    _check_depth(data, label)
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
         raise SweepError(_one_line_errors(exc, label)) from None
     if overrides:
         spec = spec.model_copy(update={"overrides": {**spec.overrides, **overrides}})
+    _check_size(spec, label)
     folder = path.resolve().parent
     if output is not None:
         output = Path(output).expanduser().resolve()
@@ -268,6 +291,32 @@ def load_sweep(
     points = tuple(_expand(spec, folder, label))
     _check_points(points, label)
     return Sweep(path, spec, Path(_normalise(output)), points)
+
+
+def _check_depth(data: Any, label: str) -> None:
+    from edlc.sim.scenario import ScenarioError
+    from edlc.sim.scenario.model import check_depth
+
+    try:
+        check_depth(data, label, MAX_DEPTH)
+    except ScenarioError as exc:
+        raise SweepError(str(exc)) from None
+
+
+def _check_size(spec: SweepSpec, label: str) -> None:
+    """Refuse more than :data:`MAX_POINTS` points before the cross product is built."""
+    grid = math.prod(len(values) for values in spec.grid.values())
+    total = grid + len(spec.points)
+    if total > MAX_POINTS:
+        parts = []
+        if spec.grid:
+            parts.append("grid " + " x ".join(f"{k} {len(v):,}" for k, v in spec.grid.items()))
+        if spec.points:
+            parts.append(f"{len(spec.points):,} [[points]]")
+        raise SweepError(
+            f"{label}: {total:,} points ({' + '.join(parts)}): at most {MAX_POINTS:,} points "
+            "a sweep; split it into several specs"
+        )
 
 
 def _check_points(points: tuple[SweepPoint, ...], label: str) -> None:

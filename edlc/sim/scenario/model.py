@@ -356,6 +356,7 @@ class Scenario(_Model):
             raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
         except RecursionError:
             raise ScenarioError(f"{source}: invalid TOML: nested too deeply") from None
+        check_depth(data, source)
         return validate_data(data, source)
 
     def digest(self) -> str:
@@ -428,7 +429,6 @@ def validate_data(
     """
     from pydantic import ValidationError
 
-    check_depth(data, source)
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
@@ -455,6 +455,9 @@ def validate_data(
 def check_depth(data: Any, source: str, limit: int = MAX_DEPTH) -> None:
     """Refuse data nested more than ``limit`` levels (measured without recursion).
 
+    Files are checked as they are read, overrides as they are applied: before any recursive step
+    (the ``base`` merge). Validation leaves no nesting (the ``physics`` table takes numbers).
+
     Raises:
         ScenarioError: e.g. ``deep.toml: physics: nested more than 32 levels deep``.
     """
@@ -470,9 +473,10 @@ def check_depth(data: Any, source: str, limit: int = MAX_DEPTH) -> None:
         if level >= limit:
             where = f"{top}: " if top else ""
             raise ScenarioError(f"{source}: {where}nested more than {limit} levels deep")
+        named = level == 0 and isinstance(value, dict)  # messages name the top-level key
         for key, child in items:
             if isinstance(child, dict | list | tuple):
-                stack.append((child, level + 1, top or str(key)))
+                stack.append((child, level + 1, str(key) if named else top))
 
 
 def apply_overrides(
@@ -493,6 +497,8 @@ def apply_overrides(
         keys = str(dotted).split(".")
         if not all(keys):
             raise ScenarioError(f"{name}: {dotted!r} is not a dotted key")
+        if isinstance(value, dict | list | tuple):
+            check_depth(value, name)
         node: Any = data
         for depth, key in enumerate(keys):
             last = depth == len(keys) - 1

@@ -3,9 +3,23 @@
 Kernels are compiled with numba's defaults that keep results bit-exact on every CPU (design §10,
 ``docs/xbt-semantics.md``): no ``fastmath`` (so no reassociation and no FMA contraction), no
 ``parallel`` (no reductions whose order depends on threads), no math library calls (the kernels
-use only ``+ - *``, comparisons and truncation, which IEEE 754 fixes to the bit). Compiled code is
-cached (``cache=True``): in the package's ``__pycache__`` when it is writable, else in numba's
-user-wide cache directory; ``NUMBA_CACHE_DIR`` chooses another place (e.g. for a read-only install).
+use only ``+ - *``, comparisons and truncation, which IEEE 754 fixes to the bit).
+``@njit(inline="always")`` marks a helper that numba pastes into the kernels calling it.
+
+Compiled code is cached on disk, in a folder that cannot go stale. numba's own ``cache=True``
+keys a kernel on its own source file only, but a kernel also bakes in what it reads from other
+files at compile time (``edlc.codes``, ``arrays.RECENT``, the ``portable_math`` constants, the
+helpers it calls), so a change there would be served the old compiled code. Here each kernel is
+cached in ``<numba's folder>/jit-<digest>/``, where the digest is a sha256 over every ``.py``
+file of the package the kernel's module belongs to (and of edlc, when that is another package),
+edlc's version and numba's version: any change to a source file picks a new folder, hence a
+fresh compile. The digest is computed once per process and package (about 170 files of edlc, a
+few milliseconds). numba's folder is chosen as numba chooses it: under ``NUMBA_CACHE_DIR`` when
+that is set, else the module's ``__pycache__`` when it is writable, else numba's user-wide cache
+directory. Folders of other digests beside the one in use are removed when they have not been
+written for ten minutes (a process still using one re-creates it if it must save). Without a
+writable place, kernels are compiled in every process. ``NUMBA_CACHE_LOCATOR_CLASSES``, when set,
+replaces all of this with the classes it names.
 
 ``EDLC_NO_JIT=1`` returns the kernels as plain Python: the same code, slow, for debugging, coverage
 and machines without numba (:data:`JIT` tells which one is in use).
@@ -13,13 +27,23 @@ and machines without numba (:data:`JIT` tells which one is in use).
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
 import os
+import re
+import shutil
+import sys
+import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar, overload
+
+from edlc import __version__
 
 __all__ = ["JIT", "JIT_UNAVAILABLE", "announce_compile", "njit", "set_compile_notice"]
 
 F = TypeVar("F", bound=Callable[..., Any])
+Inline = Literal["never", "always"]
 
 JIT_UNAVAILABLE: str | None = None
 """Why the kernels run as plain Python (``None``: they are compiled)."""
@@ -29,18 +53,157 @@ if os.environ.get("EDLC_NO_JIT", "") not in ("", "0"):
 else:
     try:
         import numba
+        from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
     except ImportError as exc:  # pragma: no cover - numba is a dependency
         JIT_UNAVAILABLE = f"numba is not importable ({exc})"
 
 JIT = JIT_UNAVAILABLE is None
 """Whether :func:`njit` compiles (False under ``EDLC_NO_JIT=1``)."""
 
+_EDLC_ROOT = os.path.dirname(os.path.abspath(__file__))
+_FOLDER = re.compile(r"jit-[0-9a-f]{16}")
+_PRUNE_AFTER_S = 600.0
+"""Folders of other digests are removed when not written for this long."""
 
-def njit(fn: F) -> F:
-    """Compile ``fn`` with numba (``nopython``, cached, no fastmath), or return it as it is."""
+
+@overload
+def njit(fn: F, *, inline: Inline = "never") -> F: ...
+@overload
+def njit(fn: None = None, *, inline: Inline = "never") -> Callable[[F], F]: ...
+def njit(fn: F | None = None, *, inline: Inline = "never") -> F | Callable[[F], F]:
+    """Compile ``fn`` with numba (``nopython``, cached, no fastmath), or return it as it is.
+
+    Used bare (``@njit``) or with options (``@njit(inline="always")``: numba pastes the function
+    into its callers). The disk cache is keyed by the package's source files (see the module).
+    """
+    if fn is None:
+        return functools.partial(njit, inline=inline)
     if not JIT:
         return fn
-    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(fn)  # type: ignore[return-value]
+    kernel = numba.njit(fastmath=False, parallel=False, nogil=True, inline=inline)(fn)
+    with contextlib.suppress(RuntimeError):  # no writable place: compiled in every process
+        kernel._cache = _KeyedCache(fn)  # type: ignore[attr-defined]
+    return kernel
+
+
+def _tree_digest(path: str) -> bytes:
+    """sha256 over the ``.py`` files under ``path`` (a folder) or of ``path`` (a file)."""
+    h = hashlib.sha256()
+    if os.path.isfile(path):
+        files = [(os.path.basename(path), path)]
+    else:
+        files = []
+        for folder, subfolders, names in os.walk(path):
+            subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
+            files += [
+                (os.path.relpath(os.path.join(folder, n), path), os.path.join(folder, n))
+                for n in sorted(names)
+                if n.endswith(".py")
+            ]
+    for rel, full in files:
+        with open(full, "rb") as f:
+            data = f.read()
+        h.update(b"%s\0%d\0" % (rel.encode("utf-8", "surrogateescape"), len(data)))
+        h.update(data)
+    return h.digest()
+
+
+@functools.cache
+def _package_digest(roots: tuple[str, ...]) -> str:
+    """The digest naming the cache folder of kernels whose package lives in ``roots``."""
+    h = hashlib.sha256(f"edlc-jit 1\0{__version__}\0{numba.__version__}\0".encode())
+    for root in (*roots, *(() if _EDLC_ROOT in roots else (_EDLC_ROOT,))):
+        h.update(_tree_digest(root))
+    return h.hexdigest()
+
+
+def _roots_of(py_func: Callable[..., Any]) -> tuple[str, ...] | None:
+    """The folders (or the file) of the top-level package of ``py_func``'s module."""
+    top = sys.modules.get(getattr(py_func, "__module__", None) or "", None)
+    if top is None:
+        return None
+    top = sys.modules.get(top.__name__.partition(".")[0], top)
+    paths = getattr(top, "__path__", None)
+    if paths is not None:
+        return tuple(sorted(os.path.abspath(p) for p in paths))
+    file = getattr(top, "__file__", None)
+    return (os.path.abspath(file),) if file else None
+
+
+_pruned: set[str] = set()
+
+
+def _prune(base: str, keep: str) -> None:
+    """Remove the folders of other digests in ``base`` not written for a while (once a process)."""
+    if base in _pruned:
+        return
+    _pruned.add(base)
+    try:
+        entries = list(os.scandir(base))
+    except OSError:
+        return
+    now = time.time()
+    for entry in entries:
+        try:
+            if (
+                entry.name != keep
+                and _FOLDER.fullmatch(entry.name)
+                and entry.is_dir(follow_symlinks=False)
+                and now - entry.stat(follow_symlinks=False).st_mtime > _PRUNE_AFTER_S
+            ):
+                shutil.rmtree(entry.path, ignore_errors=True)
+        except OSError:
+            pass
+
+
+if JIT:
+
+    class _KeyedLocator(_CacheLocator):
+        """numba's own choice of folder for a function, one level down: ``jit-<digest>/``."""
+
+        def __init__(self, inner: Any, digest: str) -> None:
+            self._inner = inner
+            self._digest = digest
+            self._folder = f"jit-{digest[:16]}"
+            self._base = inner.get_cache_path()
+            self._cache_path = os.path.join(self._base, self._folder)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        def get_source_stamp(self) -> Any:
+            return (self._digest, self._inner.get_source_stamp())
+
+        def get_disambiguator(self) -> str:
+            return str(self._inner.get_disambiguator())
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> _KeyedLocator | None:
+            roots = _roots_of(py_func)
+            if roots is None:
+                return None
+            digest = _package_digest(roots)
+            inner_cls: Any
+            for inner_cls in CompileResultCacheImpl._locator_classes:
+                inner = inner_cls.from_function(py_func, py_file)
+                if inner is None:
+                    continue
+                self = cls(inner, digest)
+                try:
+                    self.ensure_cache_path()
+                except OSError:
+                    continue
+                _prune(self._base, self._folder)
+                return self
+            return None
+
+    class _KeyedImpl(CompileResultCacheImpl):
+        _locator_classes = [_KeyedLocator]  # noqa: RUF012 - numba's own layout
+
+    class _KeyedCache(FunctionCache):
+        """numba's per-function cache, in the folder of :class:`_KeyedLocator`."""
+
+        _impl_class = _KeyedImpl
 
 
 _notice: Callable[[str], None] | None = None

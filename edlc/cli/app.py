@@ -1,8 +1,10 @@
 """The ``edlc`` application: global options and the registration of every command group.
 
 Each command module (one per command or group) exposes ``register(app)``; a module that fails to
-import stops the app with its error. Heavy libraries (pandas, rerun, dask, pymunk) are
-imported inside the commands that need them so that ``edlc --help`` stays fast.
+import stops the app with its error. Heavy libraries (numpy, pandas, mcap, numba, rich's tables,
+rerun, dask, pymunk) and edlc's own engine (``edlc.record``, ``edlc.experiment``, ``edlc.sim``)
+are imported inside the commands that need them, so that ``edlc --help`` loads only typer
+(``tests/test_cli_startup.py`` checks it; ``benchmarks/startup.py`` times it).
 """
 
 from __future__ import annotations

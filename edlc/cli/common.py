@@ -19,7 +19,6 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from edlc.errors import EdlcError
-from edlc.record.errors import RecordError
 
 __all__ = [
     "AliasOpt",
@@ -142,6 +141,8 @@ def check_run_file(path: Path) -> None:
     Raises:
         RecordError: ``PATH: no such file`` or ``PATH is a directory, not a run file``.
     """
+    from edlc.record.errors import RecordError  # edlc.record loads numpy: not at start-up
+
     if not path.exists():
         raise RecordError(f"{path}: no such file")
     if path.is_dir():

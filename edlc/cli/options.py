@@ -10,7 +10,6 @@ it: ``error: --set victims.locate_p=2: victims.locate_p: must be <= 1``.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from enum import StrEnum
 from typing import Annotated, Any
@@ -121,6 +120,8 @@ QUIET = Annotated[
 
 def _value(text: str) -> Any:
     """A ``--set`` value: TOML (``3``, ``0.5``, ``true``, ``[1, 2]``, ``"x"``), else the text."""
+    import tomllib  # here, not at start-up: ``edlc --help`` loads only what its pages need
+
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:

@@ -1,4 +1,4 @@
-"""``edlc simulate``: run a scenario and record it to MCAP."""
+"""``edlc simulate``: run a scenario and record it to MCAP (``--no-record``: only run it)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from edlc.cli.common import cli_errors, json_text
+from edlc.cli.common import cli_errors, fail, json_text
 from edlc.cli.options import (
     EPISODES,
     NODES,
@@ -45,6 +45,17 @@ def default_out(scenario: str, teachers: list[str], seed: int, mix: bool) -> Pat
     """``runs/<scenario>-<teachers>-s<seed>.mcap`` (e.g. ``runs/paper-static-dp-s0.mcap``)."""
     label = "+".join(t.replace("@", "_") for t in teachers) + ("-mix" if mix else "")
     return Path("runs") / f"{scenario}-{label}-s{seed}.mcap"
+
+
+def _refuse_with_no_record(given: dict[str, bool]) -> None:
+    """``--no-record`` writes no file: an option that names or needs one is a usage error (exit 2).
+
+    Args:
+        given: Option -> whether it was given (``--out``, ``--trace-xbt``, the live views).
+    """
+    for option, on in given.items():
+        if on:
+            raise fail(f"{option} needs the recording: it cannot be combined with --no-record", 2)
 
 
 def _live_view(path: Path, spawn: bool, connect: str | None, save: Path | None) -> Any:
@@ -170,6 +181,15 @@ def simulate(
             rich_help_panel=OUTPUT,
         ),
     ] = None,
+    no_record: Annotated[
+        bool,
+        typer.Option(
+            "--no-record",
+            help="Run and print the episode table without writing any file (a quick look; the "
+            "recording's cost). Not with --out, --trace-xbt or the live views.",
+            rich_help_panel=OUTPUT,
+        ),
+    ] = False,
     trace_xbt: Annotated[
         bool, typer.Option(help="Record every XBT node visit.", rich_help_panel=OUTPUT)
     ] = False,
@@ -225,6 +245,16 @@ def simulate(
                 clip(10 eps err^0.6, 0.01, 0.8); replans per episode
       braggart  the oracle's routes, promising 3x what they deliver
     """
+    if no_record:
+        _refuse_with_no_record(
+            {
+                "--out": out is not None,
+                "--trace-xbt": trace_xbt,
+                "--rerun": rerun,
+                "--rerun-connect": rerun_connect is not None,
+                "--rerun-save": rerun_save is not None,
+            }
+        )
     from edlc.experiment import RunConfig, run
     from edlc.lifecycle.registry import open_registry
     from edlc.teachers.factory import parse_teacher_list
@@ -258,8 +288,9 @@ def simulate(
     )
     source = open_registry(registry)  # opened here, read only for NAME@VERSION teachers
     name = Path(scenario).stem if scenario.endswith(".toml") else scenario
-    path = out or default_out(name, teachers, sc.seed, mix)
-    live = _live_view(Path(path), rerun, rerun_connect, rerun_save)
+    # --no-record: run(config, None) plays the run with no recorder at all (nothing is encoded)
+    path = None if no_record else out or default_out(name, teachers, sc.seed, mix)
+    live = None if path is None else _live_view(Path(path), rerun, rerun_connect, rerun_save)
     progress_cb = None
     show = not quiet and not json_out
     if not quiet:
@@ -303,7 +334,7 @@ def simulate(
         typer.echo(
             json_text(
                 {
-                    "path": str(result.path),
+                    "path": None if result.path is None else str(result.path),
                     "ticks": result.ticks,
                     "robot_ticks": result.robot_ticks,
                     "wall_seconds": round(result.wall_seconds, 3),
@@ -321,10 +352,14 @@ def simulate(
     for name in result.teacher_names:
         console.print(f"{name:>10} {sparkline(result.rewards(name))}", highlight=False)
     rate = result.robot_ticks / max(result.wall_seconds, 1e-9)
-    console.print(
-        f"recorded {result.ticks:,} ticks x {sc.robots} robots in "
-        f"{result.wall_seconds:.1f} s ({rate:,.0f} robot-ticks/s) -> [bold]{result.path}"
+    figures = (
+        f"{result.ticks:,} ticks x {sc.robots} robots in "
+        f"{result.wall_seconds:.1f} s ({rate:,.0f} robot-ticks/s)"
     )
+    if path is None:
+        console.print(f"ran {figures}, not recorded", highlight=False)
+        return
+    console.print(f"recorded {figures} -> [bold]{result.path}")
     console.print(
         f"next: [cyan]edlc info {result.path}[/]   [cyan]edlc replay {result.path} "
         f"--rrd {Path(path).with_suffix('.rrd')}[/]"

@@ -1,14 +1,15 @@
 """The school's per-student loops as compiled kernels: choosing teachers, offers, trust.
 
-:class:`~edlc.teachers.school.School` keeps the protocol (who reports to whom, the messages, the
-plan book, the channel); the loops over visiting and delivering students are here, as numba
-kernels (:mod:`edlc._jit`; plain Python under ``EDLC_NO_JIT=1``), with the arithmetic of the
-school's rules written once, in the order the rules state it:
+The school's phases (:mod:`~edlc.teachers.school_state`, :mod:`~edlc.teachers.offers`) keep the
+protocol (who reports to whom, the messages, the plan book, the channel); the loops over visiting
+and delivering students are here, as numba kernels (:mod:`edlc._jit`; plain Python under
+``EDLC_NO_JIT=1``), with the arithmetic of the school's rules written once, in the order the rules
+state it:
 
 * :func:`choose_offers`: each visiting student picks a teacher (per decision group with
   crossover) with probability proportional to ``trust * rate``, asks for the plans it does not
   hold, and accepts each offer with probability ``min(1, trust)``.
-* :func:`deliver`: the trust update of each delivering student (see the school's docstring), with
+* :func:`deliver`: the trust update of each delivering student (``docs/teachers.md``), with
   :func:`log` and :func:`exp` of :mod:`edlc.portable_math` compiled: the same operations in the
   same order, so the same bits as the Python forms on every CPU.
 

@@ -33,6 +33,7 @@ import numpy as np
 
 from edlc._jit import JIT, announce_compile
 from edlc.sim.rescue.kernels import max_events_per_robot, rescue_tick
+from edlc.sim.rescue.structs import events_for, kernel_args, plain, scratch_for
 from edlc.xbt.engines import AUTO_THRESHOLD, Engine, make_evaluator
 from edlc.xbt.errors import XbtError
 from edlc.xbt.io import loads
@@ -103,24 +104,20 @@ class CompiledRescue:
             raise XbtError(f"n_agents must be >= 1, got {n_agents}")
         announce_compile(rescue_tick, "the compiled engine's tick kernel")
         self.n_agents = n_agents
-        self._dropped = np.zeros(n_agents, np.int64)
         self._status = np.zeros(n_agents, np.int8)
         self._reward = np.zeros(n_agents, np.float64)
         self._graph: NavGraph | None = None
         self._per_robot = 0
-        self._cand = np.zeros(1, np.int64)
-        self._cand_edge = np.zeros(1, np.int64)
-        self._events = (np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64))
+        self._scratch = scratch_for(n_agents, 0, status=self._status)
+        self._events = events_for(0)
 
     def _fit(self, graph: NavGraph) -> None:
         """Size the scratch and event buffers for the graph's largest out-degree."""
         self._graph = graph
         degree = int(graph.out_degree().max()) if graph.n_nodes else 0
         self._per_robot = max_events_per_robot(degree)
-        self._cand = np.zeros(degree + 1, np.int64)
-        self._cand_edge = np.zeros(degree + 1, np.int64)
-        size = self.n_agents * self._per_robot
-        self._events = (np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
+        self._scratch = scratch_for(self.n_agents, degree + 1, status=self._status)
+        self._events = events_for(self.n_agents * self._per_robot)
 
     def tick(self, ctx: RescueSwarm, agents: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
         """Tick every robot once: ``(status int8[N], reward float64[N])`` (arrays reused)."""
@@ -139,23 +136,16 @@ class CompiledRescue:
         if needed > samples.capacity:
             samples.grow(needed)
         school = ctx.school
-        ev_robot, ev_kind, ev_value = self._events
         n_events, n_dropped = rescue_tick(
-            graph.home, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
-            arrays.activity, arrays.reward, arrays.delivered, arrays.damage, arrays.recent,
-            ctx.random.u, world.site_mask, world.targets, graph.indptr, graph.indices,
-            graph.cost, school.plan_tables(), school.epsilons(), ctx.locate_p,
-            ctx.pickup_reward, ctx.dropoff_reward, ctx.retarget_p, ctx.failure_penalty,
-            ctx.explore, ctx.random_fallback, ctx.loop_guard, ctx.tick, samples.count,
-            samples.tick, samples.src, samples.dst, samples.cost, samples.failed,
-            samples.teacher, ev_robot, ev_kind, ev_value, status, self._cand, self._cand_edge,
-            self._dropped,
-        )  # fmt: skip
+            *kernel_args(ctx),
+            *plain(self._events, self._scratch),
+        )
         if n_dropped and not ctx.is_virtual:  # drop_off's judgement of the teachers followed
-            school.delivered(self._dropped[:n_dropped], arrays)
+            school.delivered(self._scratch.dropped[:n_dropped], arrays)
         if n_events:
+            ev = self._events
             ctx.events.extend(
-                ev_robot[:n_events].copy(), ev_kind[:n_events].copy(), ev_value[:n_events].copy()
+                ev.robot[:n_events].copy(), ev.kind[:n_events].copy(), ev.value[:n_events].copy()
             )
         np.copyto(self._reward, arrays.reward)
         return status, self._reward

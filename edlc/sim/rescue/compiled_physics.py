@@ -28,6 +28,7 @@ import numpy as np
 from edlc._jit import JIT, announce_compile
 from edlc.codes import RewardKind
 from edlc.sim.rescue.physics_kernels import IDLE, max_events_per_robot, physics_rescue_tick
+from edlc.sim.rescue.structs import Drives, events_for, kernel_args, plain, scratch_for
 from edlc.xbt.errors import XbtError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -61,7 +62,8 @@ class CompiledPhysicsRescue:
         self._reward = np.zeros(n, np.float64)
         self._graph: NavGraph | None = None
         self._per_robot = 0
-        self._events = (np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64))
+        self._events = events_for(0)
+        self._scratch = scratch_for(n, 0, status=self._status, done=self._done)
         self._branch = np.full(n, IDLE, np.int8)  # the root choice's RUNNING branch
         self._lists = np.zeros((n, 1), np.int64)  # the RUNNING move's candidates ...
         self._count = np.zeros(n, np.int64)  # ... how many ...
@@ -79,8 +81,8 @@ class CompiledPhysicsRescue:
             grown[:, : self._lists.shape[1]] = self._lists
             self._lists = grown
         self._per_robot = max_events_per_robot(width)
-        size = self.n_agents * self._per_robot
-        self._events = (np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
+        self._events = events_for(self.n_agents * self._per_robot)
+        self._scratch = scratch_for(self.n_agents, width, status=self._status, done=self._done)
 
     @property
     def running(self) -> np.ndarray:
@@ -130,31 +132,18 @@ class CompiledPhysicsRescue:
 
     def _decide(self, ctx: RescueSwarm, world: PhysicsWorld) -> tuple[int, int]:
         """One call of the kernel: ``(events written, drives to start)``."""
-        a, school, samples, graph = ctx.arrays, ctx.school, ctx.samples, world.graph
         counts = self._counts
         counts.fill(0)
-        physics_rescue_tick(
-            self._done,
-            (a.node, a.target, a.carrying, a.teacher, a.plan, a.activity, a.reward, a.delivered,
-             a.damage, a.recent),
-            ctx.random.u,
-            (world.site_mask, world.targets, graph.indptr, graph.indices),
-            (world.active, world.arrived, world.blocked, world.src, world.dst, world.start_tick,
-             world.last_tick, world.steps),
-            school.plan_tables(),
-            school.epsilons(),
-            (ctx.locate_p, ctx.pickup_reward, ctx.retarget_p),
-            (ctx.explore, ctx.random_fallback, ctx.loop_guard),
-            (int(ctx.tick), int(world.params.timeout_ticks), float(world.params.step_distance),
-             ctx.failure_penalty),
-            (samples.count, samples.tick, samples.src, samples.dst, samples.cost, samples.failed,
-             samples.teacher),
-            self._events,
-            (self._branch, self._lists, self._count, self._pos),
-            self._starts,
-            counts,
-            self._status,
+        params = world.params
+        drives = Drives(
+            world.active, world.arrived, world.blocked, world.src, world.dst, world.start_tick,
+            world.last_tick, world.steps, int(params.timeout_ticks), float(params.step_distance),
+            self._branch, self._lists, self._count, self._pos, *self._starts, counts,
         )  # fmt: skip
+        physics_rescue_tick(
+            *kernel_args(ctx),
+            *plain(self._events, self._scratch, drives),
+        )
         return int(counts[0]), int(counts[1])
 
     def reset(self, agents: np.ndarray | None = None, *, learning: bool = False) -> None:

@@ -12,7 +12,7 @@ plan-following design:
    ``rng.random((n_explore, 2, N))``: the batched evaluator's one draw per tick, made exactly when
    it makes it;
 3. everything below the home branch for all other robots in one call of the compiled
-   :func:`~edlc.sim.rescue.kernels_q.rescue_q_tick`, in robot order.
+   :func:`~edlc.sim.rescue.kernels.rescue_q_tick`, in robot order.
 
 The Q-values of both q_choice nodes live in a :class:`QStore`, a few columns per key (the
 candidates a node has), not the batched evaluator's dense ``(N, keys, candidates)`` tables (a
@@ -30,14 +30,15 @@ from typing import TYPE_CHECKING, Any, ClassVar, cast
 import numpy as np
 
 from edlc._jit import JIT, announce_compile
-from edlc.sim.rescue.kernels import max_events_per_robot
-from edlc.sim.rescue.kernels_q import (
+from edlc.sim.rescue.kernels import (
     SEEN_ANY,
     SEEN_CAND,
     SEEN_KEY,
+    max_events_per_robot,
     register_candidates,
     rescue_q_tick,
 )
+from edlc.sim.rescue.structs import QLearner, Scratch, events_for, kernel_args, plain, scratch_for
 from edlc.xbt._tree import index_tree
 from edlc.xbt.batched.base import QTable
 from edlc.xbt.errors import XbtError
@@ -72,7 +73,7 @@ class QStore:
     """The Q-values of both q_choice nodes, a few columns per key: ``q[b, robot, key, column]``.
 
     A key is ``node * K + target``; the candidates met at a node (its out-neighbours, the plans'
-    hops from it) get a column there on first sight (:func:`~edlc.sim.rescue.kernels_q.
+    hops from it) get a column there on first sight (:func:`~edlc.sim.rescue.kernels.
     register_candidates`, ``slot_of[node, candidate]``), so the store holds ``N * n * K`` times
     the most candidates of a node, where a dense ``(N, keys, candidates)`` table holds ``n`` per
     key. :meth:`dense` gives a node's values as the batched evaluator's table.
@@ -183,9 +184,14 @@ class CompiledRescueQ:
         self._reward = np.zeros(n_agents, np.float64)
         self._graph: NavGraph | None = None
         self._per_robot = 0
-        self._cand = np.zeros(1, np.int64)
-        self._values = np.zeros(1, np.float64)
-        self._events = (np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64))
+        self._scratch = self._new_scratch(0)
+        self._events = events_for(0)
+
+    def _new_scratch(self, width: int) -> Scratch:
+        """The kernel's buffers, over the engine's own outputs."""
+        return scratch_for(
+            self.n_agents, width, status=self._status, done=self._done, xbt_reward=self._reward
+        )
 
     # -- sizes ----------------------------------------------------------------------------------
     def _fit(self, graph: NavGraph, n_targets: int) -> None:
@@ -193,10 +199,8 @@ class CompiledRescueQ:
         self._graph = graph
         degree = int(graph.out_degree().max()) if graph.n_nodes else 0
         self._per_robot = max_events_per_robot(degree)
-        self._cand = np.zeros(degree + 1, np.int64)
-        self._values = np.zeros(degree + 1, np.float64)
-        size = self.n_agents * self._per_robot
-        self._events = (np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
+        self._scratch = self._new_scratch(degree + 1)
+        self._events = events_for(self.n_agents * self._per_robot)
         self._store.fit(graph.n_nodes, n_targets)
 
     # -- ticking --------------------------------------------------------------------------------
@@ -210,7 +214,7 @@ class CompiledRescueQ:
         graph = world.graph
         if graph is not self._graph:
             self._fit(graph, len(world.targets))
-        done, status, xbt_reward = self._done, self._status, self._reward
+        status, xbt_reward = self._status, self._reward
         self._home_branch(ctx, graph.home)
         samples = ctx.samples
         needed = int(samples.count.max()) + self._per_robot
@@ -225,21 +229,15 @@ class CompiledRescueQ:
         seen[:, SEEN_KEY] = -1
         seen[:, SEEN_CAND] = -1
         seen[:, SEEN_ANY] = 0
-        ev_robot, ev_kind, ev_value = self._events
+        learner = QLearner(store.q, store.slot_of, xu, self._slot, self._epsilon, self._alpha, seen)
         n_events = rescue_q_tick(
-            done, arrays.node, arrays.target, arrays.carrying, arrays.teacher, arrays.plan,
-            arrays.activity, arrays.reward, arrays.delivered, arrays.damage, arrays.recent,
-            ctx.random.u, world.site_mask, world.targets, graph.indptr, graph.indices,
-            graph.cost, tables, school.plan_costs(), school.epsilons(),
-            ctx.locate_p, ctx.pickup_reward, ctx.retarget_p, ctx.failure_penalty, ctx.explore,
-            ctx.random_fallback, ctx.loop_guard, ctx.tick, store.q, store.slot_of, xu, self._slot,
-            self._epsilon, self._alpha, seen, samples.count, samples.tick, samples.src,
-            samples.dst, samples.cost, samples.failed, samples.teacher, ev_robot, ev_kind,
-            ev_value, status, xbt_reward, self._cand, self._values,
-        )  # fmt: skip
+            *kernel_args(ctx),
+            *plain(self._events, self._scratch, learner),
+        )
         if n_events:
+            ev = self._events
             ctx.events.extend(
-                ev_robot[:n_events].copy(), ev_kind[:n_events].copy(), ev_value[:n_events].copy()
+                ev.robot[:n_events].copy(), ev.kind[:n_events].copy(), ev.value[:n_events].copy()
             )
         self._grow_tables()
         return status, xbt_reward

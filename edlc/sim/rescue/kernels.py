@@ -1,7 +1,8 @@
-"""The rescue tree as one compiled loop over robots (the compiled engine), the school's part aside.
+"""The graph world's compiled kernels: the rescue trees as one loop over robots, school aside.
 
-:func:`rescue_tick` is the bundled rescue XBT (``edlc/data/xbt/rescue.json``) with its leaves
-inlined, for every robot, in robot order::
+:func:`rescue_tick` is the bundled rescue XBT (``edlc/data/xbt/rescue.json``) and
+:func:`rescue_q_tick` the bundled RL(Q) design (``edlc/data/xbt/rescue-q.json``), for every robot,
+in robot order::
 
     choice
       when at_home: home_visit (the school's: done before the kernel); when carrying: drop_off
@@ -9,31 +10,62 @@ inlined, for every robot, in robot order::
       when carrying: target_home; move (external choice over candidate_edges, go)
       target_victim; move
 
-Each step does exactly what its batched form in :mod:`~edlc.sim.rescue.leaves` does (and its
-reference form in :mod:`~edlc.sim.rescue.reference`), with the same arithmetic in the same order,
-so the arrays, the reward events and the samples are bit for bit those of the other engines. Only
-``+``, ``-``, ``*``, comparisons and truncation are used (:mod:`edlc._jit`: the same bits on every
-CPU). Reward events and samples are written into preallocated arrays; the caller sizes them.
+The leaves are the helpers of :mod:`~edlc.sim.rescue.kernel_leaves` (inlined), so each step does
+exactly what its batched form in :mod:`~edlc.sim.rescue.leaves` does (and its reference form in
+:mod:`~edlc.sim.rescue.reference`), with the same arithmetic in the same order: the arrays, the
+reward events and the samples are bit for bit those of the other engines. The RL(Q) design's two
+``move`` nodes are ``q_choice`` nodes (:func:`rescue_q_tick`):
+
+* the q_choice reads its Q-values ``q[b, robot, key, column]`` (key ``node * K + target``,
+  :meth:`~edlc.sim.rescue.leaves.RescueSwarm.node_target`; the candidate's column at its node,
+  :func:`register_candidates`: a node has a few candidates, not ``n``), explores with the tick's
+  XBT draws ``xu[slot, 0/1, robot]`` (with probability epsilon the candidate ``int(u1 * m)`` goes
+  first) and otherwise tries the candidates by decreasing Q, ties in the generator's order (a
+  stable sort);
+* ``go_learn`` is ``go`` with the reward ``-cost + d(node) - d(next)`` (``d``: the plan's cost to
+  the target, 0 where unknown), ``-failure_penalty`` for a failed hop, and every tried candidate
+  updates its Q-value at once: ``Q <- Q + alpha * (reward - Q)``;
+* the XBT reward of each robot is summed as the composites sum it (the choice over its branches,
+  each sequence over its children, the q_choice over its tries), so it has the batched bits,
+  ``-0.0`` included.
+
+The state comes in the structs of :mod:`~edlc.sim.rescue.structs`. Reward events and samples are
+written into preallocated arrays; the caller sizes them (:func:`max_events_per_robot`).
 """
 
 from __future__ import annotations
 
 from edlc._jit import njit
-from edlc.codes import Activity, RewardKind
-from edlc.sim.rescue.arrays import RECENT
+from edlc.sim.rescue import structs as S
+from edlc.sim.rescue.kernel_leaves import (
+    FAIL,
+    OK,
+    candidate_edges,
+    drop_off,
+    edge_of,
+    go,
+    pick_up,
+    potential,
+    set_target,
+)
 
-__all__ = ["max_events_per_robot", "rescue_tick"]
+__all__ = [
+    "SEEN_ANY",
+    "SEEN_CAND",
+    "SEEN_KEY",
+    "max_events_per_robot",
+    "register_candidates",
+    "rescue_q_tick",
+    "rescue_tick",
+]
 
-_OK, _FAIL = 1, 2  # Status.SUCCEEDED, Status.FAILED
-_RESCUE, _RETURN, _EXPLORE = int(Activity.RESCUE), int(Activity.RETURN), int(Activity.EXPLORE)
-_MOVE, _PICKUP, _FAILURE = int(RewardKind.MOVE), int(RewardKind.PICKUP), int(RewardKind.FAILURE)
-_DROPOFF = int(RewardKind.DROPOFF)
-_LOCATE, _RETARGET, _RETARGET_PICK, _EXPLORE_U, _EXPLORE_PICK = 0, 1, 2, 3, 4
-"""Rows of the per-tick draws (:attr:`~edlc.sim.rescue.arrays.TickRandom.PURPOSES`)."""
+SEEN_KEY, SEEN_CAND, SEEN_ANY = 0, 1, 2
+"""Columns of ``QLearner.seen``: the largest key and candidate a q_choice met this tick, and
+whether any robot had a candidate (what the batched Q-table's growth depends on)."""
 
 
 def max_events_per_robot(max_degree: int) -> int:
-    """Bound on one robot's reward events (and samples) in one tick of :func:`rescue_tick`.
+    """Bound on one robot's reward events (and samples) in one tick of the kernels.
 
     A pick-up, then at most two moves (a failed return move leads to the explore move), each
     trying at most ``max_degree + 1`` candidates (the real out-edges and a planned hop that is not
@@ -42,221 +74,238 @@ def max_events_per_robot(max_degree: int) -> int:
     return 1 + 2 * (max_degree + 1)
 
 
-@njit
-def rescue_tick(  # noqa: D417 (arguments described in groups)
-    home,
-    node,
-    target,
-    carrying,
-    teacher,
-    plan,
-    activity,
-    reward,
-    delivered,
-    damage,
-    recent,
-    u,
-    site_mask,
-    targets,
-    indptr,
-    indices,
-    cost,
-    tables,
-    live_epsilon,
-    locate_p,
-    pickup_reward,
-    dropoff_reward,
-    retarget_p,
-    failure_penalty,
-    explore,
-    random_fallback,
-    loop_guard,
-    tick,
-    s_count,
-    s_tick,
-    s_src,
-    s_dst,
-    s_cost,
-    s_failed,
-    s_teacher,
-    ev_robot,
-    ev_kind,
-    ev_value,
-    status,
-    cand,
-    cand_edge,
-    dropped,
-):
+@njit(refcounts=False)
+def _rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
     """Tick the rescue tree of every robot, its home visit done (by the school, before the call).
 
+    A robot at home is in the home branch: its visit is done, so only the drop-off is left
+    (``when carrying: drop_off``; the school judges its teachers after the call: the robots in
+    ``scratch.dropped``); one that carries nothing goes on.
+
     Args:
-        home: The home node. A robot there is in the home branch: its visit is done, so only the
-            drop-off is left (``when carrying: drop_off``; the school judges its teachers after
-            the call: the robots in ``dropped``); one that carries nothing goes on.
-        node, target, carrying, teacher, plan, activity, reward, delivered, damage, recent: The
-            swarm's arrays (:class:`~edlc.sim.rescue.arrays.SwarmArrays`), updated in place.
-        u: The tick's draws, ``(5, N)`` in the rows of ``TickRandom.PURPOSES``.
-        site_mask, targets: The world's victim-site mask and target nodes (home first).
-        indptr, indices, cost: The true graph in CSR form.
-        tables: ``(P, K, n)`` next-hop tables of the plan book.
-        live_epsilon: Each teacher's current exploration rate (last entry: no teacher).
-        locate_p, pickup_reward, dropoff_reward, retarget_p, failure_penalty: The swarm's rules.
-        explore, random_fallback, loop_guard: The students' options.
-        tick: The tick number.
-        s_count, s_tick, s_src, s_dst, s_cost, s_failed, s_teacher: The sample buffer.
-        ev_robot, ev_kind, ev_value: Output: the reward events, in robot order.
-        status: Output: each robot's tree status.
-        cand, cand_edge: Scratch, at least ``max_degree + 1`` entries each.
-        dropped: Output: the robots that delivered a victim, in order.
+        robots: The swarm's arrays, updated in place.
+        tick: The tick number and its draws.
+        world: Home, the victim sites, the targets and the true graph.
+        plans: The plan book's tables and the teachers' live exploration rates.
+        rules: The swarm's rules and the students' options.
+        samples: The sample buffer (sized by the caller).
+        events: Output: the reward events, in robot order.
+        scratch: Output ``status`` and ``dropped``; scratch ``cand``, ``cand_edge``.
 
     Returns:
         ``(events, deliveries)``: how many reward events and entries of ``dropped`` were written.
     """
     n_ev = 0
     n_dropped = 0
-    n_sites = targets.shape[0] - 1
-    slots = recent.shape[1]
+    n_sites = world.targets.shape[0] - 1
+    status, cand, cand_edge = scratch.status, scratch.cand, scratch.cand_edge
+    node, carrying, dropped, home = robots.node, robots.carrying, scratch.dropped, world.home
     for i in range(node.shape[0]):
         # when at_home: home_visit (done); when carrying: drop_off. A robot at home that carries
         # nothing fails the branch (`when carrying` fails) and goes on to the next ones.
         if node[i] == home and carrying[i]:
-            carrying[i] = False
-            reward[i] += dropoff_reward
-            ev_robot[n_ev] = i
-            ev_kind[n_ev] = _DROPOFF
-            ev_value[n_ev] = dropoff_reward
-            n_ev += 1
-            delivered[i] += dropoff_reward
+            n_ev = drop_off(i, robots, rules, events, n_ev)
             dropped[n_dropped] = i
             n_dropped += 1
-            status[i] = _OK
+            status[i] = OK
             continue
-        # when victim_located: pick_up
-        if site_mask[node[i]] and u[_LOCATE, i] < locate_p:
-            activity[i] = _RESCUE
-            if not carrying[i]:
-                carrying[i] = True
-                reward[i] += pickup_reward
-                ev_robot[n_ev] = i
-                ev_kind[n_ev] = _PICKUP
-                ev_value[n_ev] = pickup_reward
-                n_ev += 1
-                delivered[i] += pickup_reward
-                status[i] = _OK
-                continue
+        picked, n_ev = pick_up(i, robots, tick, world, rules, events, n_ev)
+        if picked:
+            status[i] = OK
+            continue
         # Branch 0 (when carrying: target_home; move), then, if it fails or does not apply,
-        # branch 1 (target_victim; move). The move is written once, for both.
+        # branch 1 (target_victim; move).
         branch = 0 if carrying[i] else 1
         while branch < 2:
-            if branch == 0:
-                new = 0
-                activity[i] = _RETURN
-            else:
-                new = target[i]
-                if target[i] < 1 or u[_RETARGET, i] < retarget_p:
-                    pick = int(u[_RETARGET_PICK, i] * n_sites)
-                    new = 1 + (pick if pick < n_sites - 1 else n_sites - 1)
-                activity[i] = _EXPLORE
-            if target[i] != new:  # _set_target: a new target forgets the recent nodes
-                for k in range(slots):
-                    recent[i, k] = -1
-                target[i] = new
-            # -- move: candidate_edges, then go until one succeeds -------------------------
-            here = node[i]
-            goal_index = target[i]
-            group = 1 if goal_index > 0 else 0
-            slot = plan[i, group]
-            # _guarded_hop: the plan's next hop, distrusted when it leads back into the
-            # recent nodes
-            hop = -1
-            if slot >= 0 and goal_index >= 0:
-                hop = tables[slot, goal_index, here]
-            loop = False
-            if loop_guard and hop >= 0:
-                goal = targets[goal_index if goal_index > 0 else 0]
-                hop_recent = False
-                goal_recent = False
-                for k in range(slots):
-                    if recent[i, k] == hop:
-                        hop_recent = True
-                    if recent[i, k] == goal:
-                        goal_recent = True
-                loop = hop_recent and here != goal and not goal_recent
-                if loop:
-                    hop = -1
-            # candidate_edges: the hop first, then the other real out-neighbours in table order
-            start, end = indptr[here], indptr[here + 1]
-            m = 0
-            fake = False
-            # (cand_edge: each candidate's edge out of `here`, -1 for a hop that is not one)
-            if hop >= 0:
-                cand[0] = hop
-                cand_edge[0] = -1
-                m = 1
-                for e in range(start, end):
-                    v = indices[e]
-                    if v == hop:
-                        if cand_edge[0] < 0:  # the first such edge, as go's lookup finds it
-                            cand_edge[0] = e
-                    else:
-                        cand[m] = v
-                        cand_edge[m] = e
-                        m += 1
-                fake = cand_edge[0] < 0
-            else:
-                for e in range(start, end):
-                    cand[m] = indices[e]
-                    cand_edge[m] = e
-                    m += 1
-            real = m - 1 if fake else m
-            forced = (loop or fake) if random_fallback else loop
-            who = teacher[i, group]
-            epsilon = 0.0
-            if explore:
-                epsilon = live_epsilon[who] if who >= 0 else live_epsilon[live_epsilon.shape[0] - 1]
-            if (u[_EXPLORE_U, i] < epsilon or forced) and real > 1:
-                other = int(u[_EXPLORE_PICK, i] * real)
-                a = 1 if fake else 0
-                b = a + (other if other < real - 1 else real - 1)
-                swap, swap_edge = cand[a], cand_edge[a]
-                cand[a], cand_edge[a] = cand[b], cand_edge[b]
-                cand[b], cand_edge[b] = swap, swap_edge
-            # go, candidate by candidate: cross the edge if it exists, else a failure sample
+            set_target(i, branch, robots, tick, n_sites, rules.retarget_p)
+            m = candidate_edges(i, robots, tick, world, plans, rules, cand, cand_edge)
+            moved = False
+            for c in range(m):  # go, candidate by candidate, until one moves
+                moved, _, n_ev = go(
+                    i, cand[c], cand_edge[c], robots, tick, world, rules, samples, events, n_ev
+                )
+                if moved:
+                    break
+            if moved:
+                status[i] = OK
+                break
+            if branch == 1:
+                status[i] = FAIL
+            branch += 1
+    return n_ev, n_dropped
+
+
+@njit
+def register_candidates(node, plan, tables, indptr, indices, slot_of, n_known):  # noqa: D417
+    """Give every candidate a robot can try this tick a Q column at its node, if it has none.
+
+    The candidates at node ``u`` are its true out-neighbours and the plan hops of the robots
+    there, ``tables[plan[i, g], t, u]`` toward any target ``t`` of group ``g`` (home: group 0,
+    victim sites: group 1). A new candidate of ``u`` gets column ``n_known[u]`` (then counted).
+
+    Args:
+        node, plan: The robots' nodes and plan slots (``(N, 2)``, -1: none).
+        tables: ``(P, K, n)`` next-hop tables of the plan book.
+        indptr, indices: The true graph in CSR form.
+        slot_of: ``(n, n)`` the column of each (node, candidate), -1 for none; updated.
+        n_known: ``(n,)`` columns in use per node; updated.
+
+    Returns:
+        The most columns a node uses.
+    """
+    for u in range(indptr.shape[0] - 1):
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            if slot_of[u, v] < 0:
+                slot_of[u, v] = n_known[u]
+                n_known[u] += 1
+    n_targets = tables.shape[1]
+    for i in range(node.shape[0]):
+        u = node[i]
+        for t in range(n_targets):
+            p = plan[i, 1 if t > 0 else 0]
+            if p < 0:
+                continue
+            v = tables[p, t, u]
+            if v >= 0 and slot_of[u, v] < 0:
+                slot_of[u, v] = n_known[u]
+                n_known[u] += 1
+    most = 0
+    for u in range(n_known.shape[0]):
+        if n_known[u] > most:
+            most = n_known[u]
+    return most
+
+
+@njit(refcounts=False)
+def _rescue_q_tick(robots, tick, world, plans, rules, samples, events, scratch, learner):  # noqa: D417
+    """Tick the RL(Q) rescue tree below the home branch for every robot not ``scratch.done``.
+
+    Args:
+        robots, tick, world, plans, rules, samples, events: As for :func:`_rescue_tick` (``plans``
+            with the costs to the targets: ``go_learn``'s potentials).
+        scratch: Input ``done``; output ``status`` and ``xbt_reward`` (not written for ``done``
+            robots); scratch ``cand``, ``cand_edge``, ``values``.
+        learner: The q_choice nodes: Q-values (updated), exploration draws and parameters, and
+            ``seen`` (output, set to ``(-1, -1, 0)`` by the caller).
+
+    Returns:
+        The number of reward events written.
+    """
+    n_ev = 0
+    n_sites = world.targets.shape[0] - 1
+    n_targets = world.targets.shape[0]
+    cand, values = scratch.cand, scratch.values
+    q, slot_of, seen, xu = learner.q, learner.slot_of, learner.seen, learner.xu
+    for i in range(robots.node.shape[0]):
+        if scratch.done[i]:
+            continue
+        # The root choice's reward so far: the home branch gave 0.0 (it failed: not at home, or
+        # at home without a victim).
+        total = 0.0
+        picked, n_ev = pick_up(i, robots, tick, world, rules, events, n_ev)
+        if picked:
+            scratch.status[i] = OK
+            scratch.xbt_reward[i] = total + rules.pickup_reward
+            continue
+        total = total + 0.0  # the rescue branch failed (no victim, or carrying one already)
+        # Branch b's move is q_choice b.
+        branch = 0 if robots.carrying[i] else 1
+        if branch == 1:
+            total = total + 0.0  # the return branch's guard failed
+        while branch < 2:
+            set_target(i, branch, robots, tick, n_sites, rules.retarget_p)
+            m = candidate_edges(i, robots, tick, world, plans, rules, cand, scratch.cand_edge)
+            here = robots.node[i]
+            goal_index = robots.target[i]
+            slot = robots.plan[i, 1 if goal_index > 0 else 0]
+            # -- q_choice: key, exploration, order by Q (stable) ---------------------------
+            key = here * n_targets + (goal_index if goal_index > 0 else 0)
+            if key > seen[branch, SEEN_KEY]:
+                seen[branch, SEEN_KEY] = key
+            lead = 0  # candidates before `lead` keep their place: the explored one
+            if learner.q_slot[branch] >= 0:
+                x_slot = learner.q_slot[branch]
+                if xu[x_slot, 0, i] < learner.q_epsilon[branch] and m > 0:
+                    pick = int(xu[x_slot, 1, i] * m)
+                    pick = pick if pick < m - 1 else m - 1
+                    first = cand[pick]
+                    for c in range(pick, 0, -1):
+                        cand[c] = cand[c - 1]
+                    cand[0] = first
+                    lead = 1
+            for c in range(m):
+                v = cand[c]
+                if v > seen[branch, SEEN_CAND]:
+                    seen[branch, SEEN_CAND] = v
+                col = slot_of[here, v]
+                if col < 0:
+                    raise ValueError(
+                        "a q_choice candidate without a Q column (register_candidates)"
+                    )
+                values[c] = q[branch, i, key, col]
+            if m > 0:
+                seen[branch, SEEN_ANY] = 1
+            for c in range(lead + 1, m):  # insertion sort by decreasing Q; equal Q keep order
+                v, value = cand[c], values[c]
+                d = c
+                while d > lead and values[d - 1] < value:
+                    cand[d] = cand[d - 1]
+                    values[d] = values[d - 1]
+                    d -= 1
+                cand[d] = v
+                values[d] = value
+            # -- go_learn, candidate by candidate; each try updates its Q-value --------------
+            alpha = learner.q_alpha[branch]
+            tries = 0.0  # the q_choice's reward: its tries' rewards, summed
             moved = False
             for c in range(m):
                 dst = cand[c]
-                src = here  # the robot is still there: a move ends the loop
-                edge = cand_edge[c]
-                s = s_count[i]
-                s_tick[i, s] = tick
-                s_src[i, s] = src
-                s_dst[i, s] = dst
-                s_teacher[i, s] = who
-                s_count[i] = s + 1
-                ev_robot[n_ev] = i
-                if edge < 0:
-                    s_cost[i, s] = failure_penalty
-                    s_failed[i, s] = True
-                    ev_kind[n_ev] = _FAILURE
-                    ev_value[n_ev] = 0.0
-                    n_ev += 1
-                    continue
-                step = cost[edge]
-                s_cost[i, s] = step
-                s_failed[i, s] = False
-                recent[i, tick % RECENT] = src
-                node[i] = dst
-                damage[i] += step
-                reward[i] += -step
-                ev_kind[n_ev] = _MOVE
-                ev_value[n_ev] = -step
-                n_ev += 1
-                moved = True
-                break
+                src = robots.node[i]
+                before = potential(plans, slot, goal_index, src)
+                edge = edge_of(world, src, dst)
+                moved, step, n_ev = go(
+                    i, dst, edge, robots, tick, world, rules, samples, events, n_ev
+                )
+                if moved:
+                    got = -step + before - potential(plans, slot, goal_index, dst)
+                else:
+                    got = -rules.failure_penalty
+                col = slot_of[here, dst]
+                old = q[branch, i, key, col]
+                q[branch, i, key, col] = old + alpha * ((0.0 + got) - old)
+                tries = got if c == 0 else tries + got
+                if moved:
+                    break
+            total = total + (0.0 + tries)  # the branch's sequence: its target leaf gave 0.0
             if moved:
-                status[i] = _OK
+                scratch.status[i] = OK
+                scratch.xbt_reward[i] = total
                 break
             if branch == 1:
-                status[i] = _FAIL
+                scratch.status[i] = FAIL
+                scratch.xbt_reward[i] = total
             branch += 1
-    return n_ev, n_dropped
+    return n_ev
+
+
+@njit(refcounts=False)
+def rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
+    """:func:`_rescue_tick` on its structs given as plain tuples.
+
+    numba dispatches plain tuples in C, a NamedTuple through Python (:func:`~edlc.sim.rescue.
+    structs.plain`); the structs are rebuilt here, in the compiled code.
+    """
+    return _rescue_tick(
+        S.Robots(*robots), S.Tick(*tick), S.WorldGraph(*world), S.Plans(*plans), S.Rules(*rules),
+        S.SampleLog(*samples), S.Events(*events), S.Scratch(*scratch),
+    )  # fmt: skip
+
+
+@njit(refcounts=False)
+def rescue_q_tick(robots, tick, world, plans, rules, samples, events, scratch, learner):
+    """:func:`_rescue_q_tick` on its structs given as plain tuples (as :func:`rescue_tick`)."""
+    return _rescue_q_tick(
+        S.Robots(*robots), S.Tick(*tick), S.WorldGraph(*world), S.Plans(*plans), S.Rules(*rules),
+        S.SampleLog(*samples), S.Events(*events), S.Scratch(*scratch), S.QLearner(*learner),
+    )  # fmt: skip

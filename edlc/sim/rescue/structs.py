@@ -1,0 +1,278 @@
+"""The compiled kernels' state: typed structs of arrays, one per part of the tick.
+
+The kernels (:mod:`~edlc.sim.rescue.kernels`, :mod:`~edlc.sim.rescue.physics_kernels`) take a
+handful of these instead of dozens of positional arrays. Each is a :class:`typing.NamedTuple`:
+numba compiles attribute access on it to a field load (no lookup at run time), and mypy sees the
+field types. They hold views of the engines' arrays (nothing is copied): a kernel writes the
+swarm's arrays in place through :class:`Robots`.
+
+The engines build them with the ``*_of`` functions below from the objects that own the arrays
+(the swarm's :class:`~edlc.sim.rescue.arrays.SwarmArrays`, the
+:class:`~edlc.sim.rescue.arrays.SampleBuffer`, the world, the school).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from edlc.sim.rescue.arrays import SampleBuffer, SwarmArrays
+    from edlc.sim.rescue.leaves import RescueSwarm
+
+__all__ = [
+    "Drives",
+    "Events",
+    "Plans",
+    "QLearner",
+    "Robots",
+    "Rules",
+    "SampleLog",
+    "Scratch",
+    "Tick",
+    "WorldGraph",
+    "events_for",
+    "kernel_args",
+    "plain",
+    "plans_of",
+    "robots_of",
+    "rules_of",
+    "samples_of",
+    "scratch_for",
+    "world_of",
+]
+
+Array = np.ndarray[Any, Any]
+
+
+class Robots(NamedTuple):
+    """The swarm's state, one entry per robot (:class:`~edlc.sim.rescue.arrays.SwarmArrays`)."""
+
+    node: Array
+    target: Array
+    carrying: Array
+    teacher: Array
+    plan: Array
+    activity: Array
+    reward: Array
+    delivered: Array
+    damage: Array
+    recent: Array
+
+
+class Tick(NamedTuple):
+    """The tick: its number and its draws, ``u`` ``(5, N)`` in the rows of ``TickRandom``."""
+
+    tick: int
+    u: Array
+
+
+class WorldGraph(NamedTuple):
+    """What the robots' rules read of the world: home, the victim sites, the true graph (CSR)."""
+
+    home: int
+    site_mask: Array
+    targets: Array
+    """Target nodes, home first."""
+    indptr: Array
+    indices: Array
+    cost: Array
+
+
+class Plans(NamedTuple):
+    """The plan book as the students read it, and each teacher's current exploration rate."""
+
+    tables: Array
+    """``(P, K, n)`` next hops toward each target."""
+    costs: Array
+    """``(P, K, n)`` costs to each target (the potentials of ``go_learn``)."""
+    live_epsilon: Array
+    """Each teacher's exploration rate now (last entry: no teacher)."""
+
+
+class Rules(NamedTuple):
+    """The swarm's rules and the students' options."""
+
+    locate_p: float
+    pickup_reward: float
+    dropoff_reward: float
+    retarget_p: float
+    failure_penalty: float
+    explore: bool
+    random_fallback: bool
+    loop_guard: bool
+
+
+class SampleLog(NamedTuple):
+    """The students' move samples until they hand them in (:class:`SampleBuffer`)."""
+
+    filled: Array
+    """How many samples each robot holds."""
+    tick: Array
+    src: Array
+    dst: Array
+    cost: Array
+    failed: Array
+    teacher: Array
+
+
+class Events(NamedTuple):
+    """The tick's reward events, in robot order (the caller sizes them)."""
+
+    robot: Array
+    kind: Array
+    value: Array
+
+
+class Scratch(NamedTuple):
+    """An engine's per-tick buffers: outputs and scratch rows (unused ones may be empty)."""
+
+    status: Array
+    """Output: each robot's tree status."""
+    done: Array
+    """Input: the robots whose tree already SUCCEEDED at home this tick (left alone)."""
+    xbt_reward: Array
+    """Output: each robot's XBT reward (the RL(Q) engine)."""
+    dropped: Array
+    """Output: the robots that delivered a victim, in order (the graph engine)."""
+    cand: Array
+    """Scratch: one robot's candidates, at least ``max_degree + 1`` entries."""
+    cand_edge: Array
+    """Scratch: each candidate's edge (-1: a planned hop that is not one)."""
+    values: Array
+    """Scratch: each candidate's Q-value (the RL(Q) engine)."""
+
+
+class QLearner(NamedTuple):
+    """The two ``q_choice`` nodes of the RL(Q) design (return, explore) and their Q-values."""
+
+    q: Array
+    """``(2, N, keys, columns)`` the Q-values, ``q[b, robot, key, slot_of[node, candidate]]``."""
+    slot_of: Array
+    """``(n, n)`` each candidate's column at its node (-1: none yet)."""
+    xu: Array
+    """``(n_explore, 2, N)`` the XBT's exploration draws of the tick."""
+    q_slot: Array
+    """Per node: its row in ``xu`` (-1: it does not explore)."""
+    q_epsilon: Array
+    q_alpha: Array
+    seen: Array
+    """Output, ``(2, 3)``: per node the largest key and candidate met, and whether any robot had
+    a candidate (``SEEN_*`` of :mod:`~edlc.sim.rescue.kernels`)."""
+
+
+class Drives(NamedTuple):
+    """The physics world's drives and the XBT's memory of the RUNNING moves.
+
+    The first eight are the world's driving arrays
+    (:class:`~edlc.sim.worlds.physics.world.PhysicsWorld`); ``branch``, ``lists``, ``listed`` and
+    ``pos`` the root choice's RUNNING branch and the RUNNING move's candidate list, its length
+    and the RUNNING candidate (:mod:`~edlc.sim.rescue.physics_kernels`); ``start_*`` the drives
+    the kernel asks the world to start, and ``counts`` ``[n_events, n_starts]``.
+    """
+
+    active: Array
+    arrived: Array
+    blocked: Array
+    src: Array
+    dst: Array
+    start_tick: Array
+    last_tick: Array
+    steps: Array
+    timeout_ticks: int
+    step_distance: float
+    branch: Array
+    lists: Array
+    listed: Array
+    pos: Array
+    start_robot: Array
+    start_src: Array
+    start_dst: Array
+    counts: Array
+
+
+def robots_of(arrays: SwarmArrays) -> Robots:
+    """The :class:`Robots` struct over a swarm's arrays (views, not copies)."""
+    a = arrays
+    return Robots(
+        a.node, a.target, a.carrying, a.teacher, a.plan, a.activity, a.reward, a.delivered,
+        a.damage, a.recent,
+    )  # fmt: skip
+
+
+def samples_of(samples: SampleBuffer) -> SampleLog:
+    """The :class:`SampleLog` struct over a sample buffer (rebuild it after ``grow``)."""
+    s = samples
+    return SampleLog(s.count, s.tick, s.src, s.dst, s.cost, s.failed, s.teacher)
+
+
+def world_of(ctx: RescueSwarm) -> WorldGraph:
+    """The :class:`WorldGraph` of a swarm's world as it is now (rebuild it after damage)."""
+    world = ctx.world
+    graph = world.graph
+    return WorldGraph(
+        int(graph.home), world.site_mask, world.targets, graph.indptr, graph.indices, graph.cost
+    )
+
+
+def plans_of(ctx: RescueSwarm) -> Plans:
+    """The :class:`Plans` struct of a swarm's school as it is now."""
+    school = ctx.school
+    return Plans(school.plan_tables(), school.plan_costs(), school.epsilons())
+
+
+def rules_of(ctx: RescueSwarm) -> Rules:
+    """The :class:`Rules` struct of a swarm (fixed for a run)."""
+    return Rules(
+        float(ctx.locate_p), float(ctx.pickup_reward), float(ctx.dropoff_reward),
+        float(ctx.retarget_p), float(ctx.failure_penalty), bool(ctx.explore),
+        bool(ctx.random_fallback), bool(ctx.loop_guard),
+    )  # fmt: skip
+
+
+def events_for(size: int) -> Events:
+    """Event buffers for ``size`` reward events."""
+    return Events(np.zeros(size, np.int32), np.zeros(size, np.int8), np.zeros(size))
+
+
+def scratch_for(n: int, width: int, *, status: Array | None = None, **given: Array) -> Scratch:
+    """A :class:`Scratch` for ``n`` robots whose candidate lists hold ``width`` entries.
+
+    ``status`` and the other fields may be given (arrays the engine keeps); the rest are new.
+    """
+    return Scratch(
+        status=np.zeros(n, np.int8) if status is None else status,
+        done=given.get("done", np.zeros(n, bool)),
+        xbt_reward=given.get("xbt_reward", np.zeros(n, np.float64)),
+        dropped=given.get("dropped", np.zeros(n, np.int64)),
+        cand=np.zeros(width, np.int64),
+        cand_edge=np.zeros(width, np.int64),
+        values=np.zeros(width, np.float64),
+    )
+
+
+def plain(*structs: tuple[Any, ...]) -> tuple[tuple[Any, ...], ...]:
+    """The structs as plain tuples, the way the kernels' entry points take them.
+
+    numba's dispatcher types a plain tuple in C, a NamedTuple through Python's ``typeof`` (about
+    4 us each): the entry points rebuild the named structs inside the compiled code.
+    """
+    return tuple(tuple(s) for s in structs)
+
+
+def kernel_args(ctx: RescueSwarm) -> tuple[tuple[Any, ...], ...]:
+    """The first six arguments of every tick kernel, over a swarm as it is now (plain tuples).
+
+    :class:`Robots`, :class:`Tick`, :class:`WorldGraph`, :class:`Plans`, :class:`Rules` and
+    :class:`SampleLog`: views of the swarm's arrays, cheap (a few microseconds), so made at every
+    call, after the engine has grown the sample buffer and the world has been damaged.
+    """
+    return plain(
+        robots_of(ctx.arrays),
+        Tick(int(ctx.tick), ctx.random.u),
+        world_of(ctx),
+        plans_of(ctx),
+        rules_of(ctx),
+        samples_of(ctx.samples),
+    )

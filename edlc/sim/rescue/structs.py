@@ -258,7 +258,7 @@ def plain(*structs: tuple[Any, ...]) -> tuple[tuple[Any, ...], ...]:
     numba's dispatcher types a plain tuple in C, a NamedTuple through Python's ``typeof`` (about
     4 us each): the entry points rebuild the named structs inside the compiled code.
     """
-    return tuple(tuple(s) for s in structs)
+    return tuple(map(tuple, structs))
 
 
 def kernel_args(ctx: RescueSwarm) -> tuple[tuple[Any, ...], ...]:

@@ -16,16 +16,19 @@ load), so their figures stand side by side:
   episode), ``plan_seconds_per_episode`` its mean per episode, ``plan_share_of_episodes`` its
   share of ``wall_seconds`` and ``plan_seconds_max`` the longest plan (episode 1 reuses the first
   plan, made in the setup, when no samples came in: its plan takes no time).
+* ``python_calls``: Python function calls per tick of paper-static on the compiled engine,
+  unrecorded and recorded (``sys.setprofile``; the goal is none on the common path).
 * ``cli``: ``edlc simulate -s small`` in a fresh process with an empty numba cache (cold:
   compiling) and again (warm: the cache), wall time of the whole command.
 
 ``wall_seconds`` is what :func:`~edlc.experiment.run` reports (the episodes, without building the
 world); ``setup_seconds`` is the rest (graph generation, teacher maps, first plans).
 
-Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--profile EPISODES]``. ``--quick`` runs
-10 paper-static episodes, 2 of the others (``large`` at 25 ticks); ``--profile N`` instead
-profiles (cProfile) the recorded paper-static run with the compiled engine for N episodes and
-prints the top functions by own time and by cumulative time. The last line is JSON.
+Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--profile EPISODES] [--calls]``.
+``--quick`` runs 10 paper-static episodes, 2 of the others (``large`` at 25 ticks); ``--profile N``
+instead profiles (cProfile) the recorded paper-static run with the compiled engine for N episodes
+and prints the top functions by own time and by cumulative time; ``--calls`` only counts the Python
+calls per tick. The last line is JSON.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -133,6 +137,44 @@ def _cli_times() -> dict[str, float]:
     return times
 
 
+def python_calls_per_tick(episodes: int = 2, recorded: bool = False) -> dict[str, Any]:
+    """Python function calls per tick of paper-static on the compiled engine (``sys.setprofile``).
+
+    What the goal "no Python per tick" measures: calls of functions written in Python (edlc's,
+    numpy's Python layer, the standard library's) per tick, and the files with the most; calls
+    into C (numpy's and the kernels') are counted apart.
+    """
+    sc = load_scenario("paper-static", {"episodes": episodes})
+    config = RunConfig(scenario=sc, engine="compiled")
+    run(config, None)  # compiled and warm
+    calls: Counter[str] = Counter()
+    c_calls = 0
+
+    def count(frame: Any, event: str, arg: Any) -> None:
+        nonlocal c_calls
+        if event == "call":
+            calls[frame.f_code.co_filename.rpartition("/site-packages/")[2]] += 1
+        elif event == "c_call":
+            c_calls += 1
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run.mcap" if recorded else None
+        sys.setprofile(count)
+        try:
+            result = run(config, out)
+        finally:
+            sys.setprofile(None)
+    ticks = result.ticks
+    return {
+        "recorded": recorded,
+        "python_calls_per_tick": round(sum(calls.values()) / ticks, 1),
+        "c_calls_per_tick": round(c_calls / ticks, 1),
+        "top_files": {
+            f.rpartition("/edlc/")[2] or f: round(n / ticks, 1) for f, n in calls.most_common(8)
+        },
+    }
+
+
 def _profile(episodes: int, top: int = 25) -> dict[str, Any]:
     sc = load_scenario("paper-static", {"episodes": episodes})
     config = RunConfig(scenario=sc, engine="compiled")
@@ -166,6 +208,9 @@ def _profile(episodes: int, top: int = 25) -> dict[str, Any]:
 
 
 def main(argv: list[str]) -> None:
+    if "--calls" in argv:
+        print(json.dumps([python_calls_per_tick(recorded=r) for r in (False, True)]))
+        return
     if "--profile" in argv:
         episodes = int(argv[argv.index("--profile") + 1])
         print(json.dumps(_profile(episodes)))
@@ -223,6 +268,7 @@ def main(argv: list[str]) -> None:
         2,
     )
     summary.update(_cli_times())
+    summary["python_calls"] = [python_calls_per_tick(recorded=r) for r in (False, True)]
     print(json.dumps({"benchmark": "simulate", "quick": quick, "summary": summary, "cases": rows}))
 
 

@@ -7,11 +7,29 @@ for retraining (:mod:`edlc.feedback`) and redeployed through a versioned registr
 (:mod:`edlc.lifecycle`).
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-try:
-    __version__ = version("edlc")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0+unknown"
+import functools
 
 __all__ = ["__version__"]
+
+
+@functools.cache
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("edlc")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+        return "0.0.0+unknown"
+
+
+def __getattr__(name: str) -> str:
+    """``edlc.__version__``, read from the installed metadata when first asked for.
+
+    ``importlib.metadata`` costs 45-60 ms at start-up (it parses the package's metadata), which
+    ``edlc --help`` does not need.
+    """
+    if name == "__version__":
+        return _version()
+    raise AttributeError(f"module 'edlc' has no attribute {name!r}")

@@ -9,8 +9,10 @@ and each teacher it runs edlc (unrecorded, the default engine) and prints, per r
   over episodes 31-100, or over the ten episodes before a first damage after episode 20) and
   that starts a stretch of 5 episodes at 80% of it or more;
 * ``recovery``: for each damage (after episode ``d``), the episodes needed to be back at 80% of
-  the pre-damage level (the mean of episodes ``d-2..d``): ``k`` means episode ``d + k`` is the
-  first at that level (``null``: not within the run, or no positive level to return to);
+  the pre-damage level (the mean of episodes ``d-2..d``) for good: ``k`` means episodes
+  ``d + k`` up to the next damage (or the end) are all at that level or above (``null``: not
+  before the next damage, or no positive level to return to). An episode that is still good
+  right after the damage (on its old plan) and then collapses does not count as back;
 * ``mean_31_100``: the mean reward of episodes 31-100, in millions.
 
 With ``--original K`` (and ``luajit`` with penlight installed) it also runs the paper's original
@@ -91,14 +93,19 @@ def figures(rewards: list[float], epsilon: list[float], damage_after: list[int])
                 plateau_episode = e + 1
                 break
     recovery: dict[str, int | None] = {}
-    for d in damage_after:
+    for j, d in enumerate(damage_after):
         if d >= n:
             continue
         level = float(r[max(0, d - 3) : d].mean())
+        upto = damage_after[j + 1] if j + 1 < len(damage_after) else n  # the next damage
+        upto = min(upto, n)
         k = None
-        if level > 0:
-            after = np.flatnonzero(r[d:] >= 0.8 * level)
-            k = int(after[0] + 1) if after.size else None
+        if level > 0:  # back at 80% and holding there until the next damage (or the end)
+            good = r[d:upto] >= 0.8 * level
+            for e in range(good.size):
+                if good[e:].all():
+                    k = e + 1
+                    break
         recovery[str(d)] = k
     return {
         "floor_episode": floor_episode,

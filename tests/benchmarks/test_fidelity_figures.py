@@ -34,6 +34,14 @@ def test_recovery_counts_episodes_back_to_80_percent_of_the_level_before_the_dam
     assert fidelity.figures(never_good, [0.8] * 40, [10])["recovery"] == {"10": None}
 
 
+def test_a_good_episode_before_a_collapse_is_not_a_recovery() -> None:
+    # the trap of issue 25: the episode after the damage still runs on the old plan, then the
+    # run falls to -1 and is back only after 7 episodes, just before the next damage
+    rewards = [8.0] * 10 + [7.0] + [-1.0] * 7 + [8.0] * 2 + [7.0, -1.0] + [8.0] * 8
+    fig = fidelity.figures(rewards, [0.8] * 30, [10, 20])
+    assert fig["recovery"] == {"10": 9, "20": 3}
+
+
 def test_plateau_episode_and_mean() -> None:
     rewards = [-3.0] * 13 + [9.6] + [10.0] * 86
     fig = fidelity.figures([x * 1e6 for x in rewards], [0.01] * 100, [])

@@ -12,6 +12,7 @@ By default the recorder also flushes when a message of a new episode arrives.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
@@ -43,6 +44,12 @@ _COMPRESSION = {
 
 def package_versions() -> dict[str, str]:
     """Versions of Python and of the packages that shape a run (for the ``edlc.run`` record)."""
+    return dict(_package_versions())
+
+
+@functools.cache
+def _package_versions() -> dict[str, str]:
+    """Read once per process: ``importlib.metadata`` parses each package's metadata (~9 ms)."""
     out = {"python": platform.python_version()}
     for name in _VERSION_PACKAGES:
         try:

@@ -59,12 +59,16 @@ def run_recorder(
     flush_every_ticks: int | None = None,
     extra: Mapping[str, Any] | None = None,
     exclusive: bool = False,
+    recorder: Callable[..., Recorder] | None = None,
 ) -> Recorder:
-    """The recorder of a simulation's run: its ``edlc.run`` record made from its config."""
+    """The recorder of a simulation's run: its ``edlc.run`` record made from its config.
+
+    ``recorder`` makes it, called like :class:`~edlc.record.Recorder` (the default).
+    """
     from edlc.record import Recorder
 
     config = sim.config
-    return Recorder(
+    return (recorder or Recorder)(
         target,
         dt_ns=sim.dt_ns,
         config=config.to_dict(),
@@ -85,6 +89,7 @@ def run(
     registry: TeacherSource | None = None,
     flush_every_ticks: int | None = None,
     on_partial: Callable[[Path], None] | None = None,
+    recorder: Callable[..., Recorder] | None = None,
 ) -> RunResult:
     """Play a run and record it.
 
@@ -103,6 +108,9 @@ def run(
             :func:`edlc.lifecycle.registry.open_registry`); needed only for such specs.
         flush_every_ticks: Extra flushes (the recording is flushed at every episode anyway).
         on_partial: Called with the partial file's path once it is created (a live view).
+        recorder: Makes the run's recorder, called with the arguments of
+            :class:`~edlc.record.Recorder` (the default): e.g. a subclass that also keeps some
+            of what it writes in memory (a sweep's metrics). The file is the same.
 
     Raises:
         TeacherError: A ``name@version`` teacher without a ``registry``.
@@ -117,7 +125,9 @@ def run(
         if out is None:
             sim.play(None, progress)
         else:
-            with run_recorder(out, sim, flush_every_ticks=flush_every_ticks) as rec:
+            with run_recorder(
+                out, sim, flush_every_ticks=flush_every_ticks, recorder=recorder
+            ) as rec:
                 sim.play(sim.attach(rec), progress)
         return sim.result(None, time.perf_counter() - started)
     final = check_output_path(out)
@@ -125,7 +135,7 @@ def run(
     with OutputLock(final) as lock:  # refused at once, before the run is built
         sim = Simulation(config, registry=registry)
         started = time.perf_counter()
-        _record(sim, final, progress, flush_every_ticks, on_partial)
+        _record(sim, final, progress, flush_every_ticks, on_partial, recorder)
         if lock.held:  # no other writer of `final` is alive: the other partials are leftovers
             for leftover in partial_files(final):
                 with contextlib.suppress(OSError):
@@ -139,6 +149,7 @@ def _record(
     progress: Callable[[EpisodeResult], None] | None,
     flush_every_ticks: int | None,
     on_partial: Callable[[Path], None] | None,
+    recorder: Callable[..., Recorder] | None = None,
 ) -> None:
     """Play ``sim`` into a new partial file of ``final`` and rename it into place."""
     partial = partial_path(final)
@@ -151,7 +162,9 @@ def _record(
             progress(result)
 
     try:
-        with run_recorder(partial, sim, flush_every_ticks=flush_every_ticks, exclusive=True) as rec:
+        with run_recorder(
+            partial, sim, flush_every_ticks=flush_every_ticks, exclusive=True, recorder=recorder
+        ) as rec:
             if on_partial is not None:
                 on_partial(partial)
             sim.play(sim.attach(rec), episode_done)

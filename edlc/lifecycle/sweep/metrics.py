@@ -1,11 +1,22 @@
-"""The metrics of one recorded sweep point, computed where it ran and cached next to it.
+"""The metrics of one sweep point, computed where it ran and cached next to its recording.
 
-:func:`point_metrics` reads a recording's ``/episodes`` (reward mean, first, last and best per
-teacher, and per swarm total for a swarm with several teachers) and adds the figures of
+:func:`metrics_of` takes a run's topics (reward mean, first, last and best per teacher from
+``/episodes``, and per swarm total for a swarm with several teachers) and adds the figures of
 :func:`edlc.feedback.metrics.run_metrics` (recovery after damage, deliveries, trust, model
-errors, ...) when that module is available. Workers compute the metrics right after a run (in
-parallel); the sweep caches them in ``<output>/.metrics/<name>.json``, keyed by the recording's
-size and modification time, so a resumed sweep does not read every old recording again.
+errors, ...) when that module is available. It is given them two ways, with the same result (the
+same JSON, to the bit):
+
+* :func:`tapped_metrics`: right after a point's run, on the worker, from what the run recorded,
+  kept in memory while the file was written (:class:`~edlc.lifecycle.sweep.tap.RunTap`): the file
+  is not read back. The per-tick topics the figures need (``/swarm/state``'s teacher and reward
+  per robot, ``/samples``' failures, ``/xbt/trace``'s statuses) are kept as columns too; of the
+  graph and the teachers' models only the last snapshots.
+* :func:`point_metrics`: from the recording (a point recorded by an earlier sweep whose cache is
+  gone or stale, or whose metrics could not be computed on its worker).
+
+The sweep caches the metrics in ``<output>/.metrics/<name>.json``, keyed by the recording's size
+and modification time, so a resumed sweep does not read every old recording again; the recording
+stays the record.
 """
 
 from __future__ import annotations
@@ -15,11 +26,22 @@ import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from edlc.record.output import atomic_path
 
-__all__ = ["CACHE_FOLDER", "cached_metrics", "drop_cached", "point_metrics", "store_metrics"]
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from edlc.lifecycle.sweep.tap import RunTap
+
+__all__ = [
+    "CACHE_FOLDER",
+    "cached_metrics",
+    "drop_cached",
+    "metrics_of",
+    "point_metrics",
+    "store_metrics",
+    "tapped_metrics",
+]
 
 CACHE_FOLDER = ".metrics"
 """Sub-folder of a sweep's output folder holding the cached metrics of its points."""
@@ -29,7 +51,35 @@ PointMetrics = dict[str, Any]
 
 
 def point_metrics(path: str | os.PathLike[str]) -> PointMetrics:
-    """The metrics and the episode rewards of one recording (JSON-ready).
+    """The metrics and the episode rewards of one recording, read back from the file.
+
+    For points recorded earlier (their cache gone or stale) and runs whose metrics could not be
+    computed where they ran; ``edlc report`` reads files the same way (``run_metrics``).
+    """
+    return metrics_of(_read(path))
+
+
+def tapped_metrics(tap: RunTap, path: str | os.PathLike[str] | None = None) -> PointMetrics:
+    """The metrics of the run ``tap`` recorded, from what it kept in memory (:func:`metrics_of`).
+
+    Equal to :func:`point_metrics` of the recording it wrote, without reading it.
+
+    Args:
+        tap: The :class:`~edlc.lifecycle.sweep.tap.RunTap` whose recorder the run used.
+        path: The recording (the metrics do not depend on it).
+
+    Raises:
+        TapError: Not everything the metrics read was kept (use :func:`point_metrics`).
+    """
+    return metrics_of(tap.run(path))
+
+
+def metrics_of(run: Any) -> PointMetrics:
+    """The metrics and the episode rewards of a run's topics (JSON-ready).
+
+    Args:
+        run: A :class:`~edlc.record.Run` read from a recording, or a
+            :class:`~edlc.lifecycle.sweep.tap.TappedRun` (the same topics, kept in memory).
 
     Rows are keyed by teacher label (``dp``, ``oracle``); a swarm of several teachers (``mix``)
     also has a row for its total, keyed ``oracle+dp``. Figures are ``episodes``,
@@ -37,7 +87,6 @@ def point_metrics(path: str | os.PathLike[str]) -> PointMetrics:
     ``run_metrics``, every numeric figure of its summary (``recovery_<k>``: episodes to recover
     after damage event ``k``, ``nan`` if never; ``recovery_never``: events never recovered).
     """
-    run = _read(path)
     frame = run.frame("/episodes")
     series: list[tuple[str, Any]] = []
     for (_, teacher), group in frame.groupby(["swarm", "teacher"], sort=False):  # recorded order

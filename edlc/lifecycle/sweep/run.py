@@ -23,10 +23,13 @@ import traceback
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from edlc.errors import EdlcError
 from edlc.lifecycle.sweep.spec import SweepError, SweepPoint
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from edlc.lifecycle.sweep.tap import RunTap
 
 __all__ = ["Backend", "PointOutcome", "execute", "execute_point"]
 
@@ -45,8 +48,9 @@ class PointOutcome:
         error: One-line error (failed points).
         traceback: The formatted traceback (failed points).
         data: The recording's bytes (``transfer`` mode; dropped once written).
-        metrics: The recording's metrics (:func:`~edlc.lifecycle.sweep.metrics.point_metrics`),
-            computed where it ran; ``None`` when that failed (the sweep computes them later).
+        metrics: The recording's metrics, computed where it ran from what the run kept in
+            memory (:func:`~edlc.lifecycle.sweep.metrics.tapped_metrics`; from the file if that
+            failed); ``None`` when both failed (the sweep computes them later).
     """
 
     name: str
@@ -76,9 +80,11 @@ def execute_point(point: SweepPoint, out: str | None, registry: str | None = Non
     """
     from edlc.experiment import RunInterrupted, run
     from edlc.lifecycle.registry import open_registry
+    from edlc.lifecycle.sweep.tap import RunTap
 
     started = time.perf_counter()
     data: bytes | None = None
+    tap = RunTap()  # keeps what the metrics read while the file is written
     try:
         config = point.config()
         source = open_registry(registry)  # the worker opens it: teachers are loaded here
@@ -86,10 +92,10 @@ def execute_point(point: SweepPoint, out: str | None, registry: str | None = Non
             import io
 
             buffer = io.BytesIO()
-            run(config, buffer, registry=source)
+            run(config, buffer, registry=source, recorder=tap.recorder)
             data = buffer.getvalue()
         else:
-            run(config, out, registry=source)
+            run(config, out, registry=source, recorder=tap.recorder)
     except (RunInterrupted, KeyboardInterrupt):
         return PointOutcome(point.name, "interrupted", time.perf_counter() - started)
     except Exception as exc:
@@ -101,15 +107,23 @@ def execute_point(point: SweepPoint, out: str | None, registry: str | None = Non
             traceback=traceback.format_exc(),
         )
     wall = time.perf_counter() - started
-    return PointOutcome(point.name, "ok", wall, data=data, metrics=_metrics(out, data))
+    return PointOutcome(point.name, "ok", wall, data=data, metrics=_metrics(out, data, tap))
 
 
-def _metrics(out: str | None, data: bytes | None) -> dict[str, Any] | None:
-    """The metrics of the recording just made (``None`` if they cannot be computed here)."""
+def _metrics(out: str | None, data: bytes | None, tap: RunTap) -> dict[str, Any] | None:
+    """The metrics of the recording just made (``None`` if they cannot be computed here).
+
+    From what the run kept in memory (:func:`~edlc.lifecycle.sweep.metrics.tapped_metrics`);
+    should that fail, from the recording, read back.
+    """
     import tempfile
 
-    from edlc.lifecycle.sweep.metrics import point_metrics
+    from edlc.lifecycle.sweep.metrics import point_metrics, tapped_metrics
 
+    try:
+        return tapped_metrics(tap, out)
+    except Exception:  # the file is the record: read it back
+        logging.getLogger(__name__).debug("metrics from memory failed", exc_info=True)
     try:
         if out is not None:
             return point_metrics(out)
@@ -266,6 +280,8 @@ def _run_pool(tasks: Sequence[Task], workers: int, on_done: Done, registry: str 
                 "edlc.lifecycle.sweep.run",
                 "edlc.experiment.loop",
                 "edlc.lifecycle.sweep.metrics",
+                "edlc.lifecycle.sweep.tap",
+                "edlc.feedback.metrics",
                 "edlc.record.reader",
             ]
         )

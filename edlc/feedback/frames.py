@@ -245,7 +245,8 @@ def edge_frames(run: Run, teachers: list[str]) -> tuple[pd.DataFrame, dict[str, 
     truth = graph[graph["tick"] == graph["tick"].max()]
     parts, stats = [], {}
     names = models["teacher"].astype(str)
-    for name in [t for t in teachers if t in set(names)] + sorted(set(names) - set(teachers)):
+    present = set(names.unique())  # once: a set of every model row per teacher took 0.66 s
+    for name in [t for t in teachers if t in present] + sorted(present - set(teachers)):
         m = models[names == name]
         m = m[m["tick"] == m["tick"].max()]
         wrong = edges_wrong(m, truth)

@@ -30,6 +30,7 @@ from pydantic import (
 from edlc.errors import EdlcError
 from edlc.sim.generate import damage, default_sites, generate_graph, teacher_map
 from edlc.sim.scenario.canonical import dump_toml
+from edlc.sim.scenario.messages import BOUNDS, MESSAGES
 from edlc.sim.scenario.physics import PhysicsParams
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -371,44 +372,19 @@ class Scenario(_Model):
 
 
 # ---------------------------------------------------------------------------- validation
-_MESSAGES = {
-    "missing": "required",
-    "extra_forbidden": "unknown field",
-    "int_parsing": "must be an integer",
-    "int_type": "must be an integer",
-    "int_from_float": "must be an integer",
-    "float_parsing": "must be a number",
-    "float_type": "must be a number",
-    "finite_number": "must be finite",
-    "bool_parsing": "must be true or false",
-    "bool_type": "must be true or false",
-    "string_type": "must be a string",
-    "string_too_short": "must not be empty",
-    "model_type": "must be a table",
-    "model_attributes_type": "must be a table",
-    "dict_type": "must be a table",
-    "tuple_type": "must be an array of tables",
-    "list_type": "must be an array",
-}
 _LOCATED = re.compile(r"^([A-Za-z_][\w.]*): (.+)$")
-_BOUNDS = {
-    "greater_than": ">",
-    "greater_than_equal": ">=",
-    "less_than": "<",
-    "less_than_equal": "<=",
-}
 
 
 def _describe(err: Mapping[str, Any]) -> str:
     kind, ctx = err["type"], err.get("ctx", {})
-    if kind in _BOUNDS:
-        op = _BOUNDS[kind]
+    if kind in BOUNDS:
+        op = BOUNDS[kind]
         return f"must be {op} {next(iter(ctx.values()))}"
     if kind == "literal_error":
         return f"must be one of {ctx.get('expected', '')}"
     if kind == "value_error":
         return str(err["msg"]).removeprefix("Value error, ")
-    return _MESSAGES.get(kind, str(err["msg"]))
+    return MESSAGES.get(kind, str(err["msg"]))
 
 
 def validate_data(

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from edlc.sim.scenario.messages import BOUNDS, MESSAGES
+
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.scenario.model import Scenario
 
@@ -28,24 +30,6 @@ MIN_DT = 1e-6
 """Shortest physics step (seconds)."""
 MAX_TIMEOUT_TICKS = 1_000_000
 """Most ticks a move may drive (the most ticks of an episode)."""
-
-_BOUNDS = {
-    "greater_than": ">",
-    "greater_than_equal": ">=",
-    "less_than": "<",
-    "less_than_equal": "<=",
-}
-_TYPES = {
-    "int_parsing": "must be an integer",
-    "int_type": "must be an integer",
-    "int_from_float": "must be an integer",
-    "float_parsing": "must be a number",
-    "float_type": "must be a number",
-    "finite_number": "must be finite",
-    "bool_parsing": "must be true or false",
-    "bool_type": "must be true or false",
-    "extra_forbidden": "unknown field",
-}
 
 
 def _number(value: Any) -> str:
@@ -125,17 +109,17 @@ class PhysicsParams(BaseModel):
             for err in exc.errors():
                 loc = ".".join(str(p) for p in err["loc"])
                 kind, ctx = err["type"], err.get("ctx", {})
-                if kind in _BOUNDS:
+                if kind in BOUNDS:
                     bound = next(iter(ctx.values()))
                     text = _number(bound)
-                    msg = f"must be {_BOUNDS[kind]} {text}"
+                    msg = f"must be {BOUNDS[kind]} {text}"
                 elif kind == "value_error":
                     msg = str(err["msg"]).removeprefix("Value error, ")
                     field, _, rest = msg.partition(": ")
                     if rest and field.isidentifier():
                         loc, msg = field, rest
                 else:
-                    msg = _TYPES.get(kind, str(err["msg"]))
+                    msg = MESSAGES.get(kind, str(err["msg"]))
                 parts.append(f"{loc}: {msg}" if loc else msg)
             return parts
         return []

@@ -18,8 +18,8 @@ from edlc._jit import JIT
 from edlc.experiment import RunConfig, run
 from edlc.sim.scenario import load_scenario
 
-CEILING = 55
-"""Most Python calls a tick may make on ``small`` (measured 2026-12-23: 50.1; paper-static: 66)."""
+CEILING = 39
+"""Most Python calls a tick may make on ``small`` (measured 2026-12-23: 35.0; paper-static: 51)."""
 
 pytestmark = pytest.mark.skipif(not JIT, reason="counts the compiled engine's calls")
 

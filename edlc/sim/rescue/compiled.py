@@ -33,7 +33,7 @@ import numpy as np
 
 from edlc._jit import JIT, announce_compile
 from edlc.sim.rescue.kernels import max_events_per_robot, rescue_tick
-from edlc.sim.rescue.structs import events_for, kernel_args, plain, scratch_for
+from edlc.sim.rescue.structs import events_for, kernel_args, scratch_for
 from edlc.xbt.engines import AUTO_THRESHOLD, Engine, make_evaluator
 from edlc.xbt.errors import XbtError
 from edlc.xbt.io import loads
@@ -110,6 +110,7 @@ class CompiledRescue:
         self._per_robot = 0
         self._scratch = scratch_for(n_agents, 0, status=self._status)
         self._events = events_for(0)
+        self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
 
     def _fit(self, graph: NavGraph) -> None:
         """Size the scratch and event buffers for the graph's largest out-degree."""
@@ -118,6 +119,7 @@ class CompiledRescue:
         self._per_robot = max_events_per_robot(degree)
         self._scratch = scratch_for(self.n_agents, degree + 1, status=self._status)
         self._events = events_for(self.n_agents * self._per_robot)
+        self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
 
     def tick(self, ctx: RescueSwarm, agents: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
         """Tick every robot once: ``(status int8[N], reward float64[N])`` (arrays reused)."""
@@ -138,7 +140,7 @@ class CompiledRescue:
         school = ctx.school
         n_events, n_dropped = rescue_tick(
             *kernel_args(ctx),
-            *plain(self._events, self._scratch),
+            *self._buffers,
         )
         if n_dropped and not ctx.is_virtual:  # drop_off's judgement of the teachers followed
             school.delivered(self._scratch.dropped[:n_dropped], arrays)

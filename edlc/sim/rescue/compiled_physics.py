@@ -28,7 +28,7 @@ import numpy as np
 from edlc._jit import JIT, announce_compile
 from edlc.codes import RewardKind
 from edlc.sim.rescue.physics_kernels import IDLE, max_events_per_robot, physics_rescue_tick
-from edlc.sim.rescue.structs import Drives, events_for, kernel_args, plain, scratch_for
+from edlc.sim.rescue.structs import events_for, kernel_args, scratch_for
 from edlc.xbt.errors import XbtError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -64,6 +64,7 @@ class CompiledPhysicsRescue:
         self._per_robot = 0
         self._events = events_for(0)
         self._scratch = scratch_for(n, 0, status=self._status, done=self._done)
+        self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
         self._branch = np.full(n, IDLE, np.int8)  # the root choice's RUNNING branch
         self._lists = np.zeros((n, 1), np.int64)  # the RUNNING move's candidates ...
         self._count = np.zeros(n, np.int64)  # ... how many ...
@@ -83,6 +84,7 @@ class CompiledPhysicsRescue:
         self._per_robot = max_events_per_robot(width)
         self._events = events_for(self.n_agents * self._per_robot)
         self._scratch = scratch_for(self.n_agents, width, status=self._status, done=self._done)
+        self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
 
     @property
     def running(self) -> np.ndarray:
@@ -135,14 +137,15 @@ class CompiledPhysicsRescue:
         counts = self._counts
         counts.fill(0)
         params = world.params
-        drives = Drives(
+        drives = (  # Drives, in its fields' order
             world.active, world.arrived, world.blocked, world.src, world.dst, world.start_tick,
             world.last_tick, world.steps, int(params.timeout_ticks), float(params.step_distance),
             self._branch, self._lists, self._count, self._pos, *self._starts, counts,
         )  # fmt: skip
         physics_rescue_tick(
             *kernel_args(ctx),
-            *plain(self._events, self._scratch, drives),
+            *self._buffers,
+            drives,
         )
         return int(counts[0]), int(counts[1])
 

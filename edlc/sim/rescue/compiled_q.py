@@ -38,7 +38,7 @@ from edlc.sim.rescue.kernels import (
     register_candidates,
     rescue_q_tick,
 )
-from edlc.sim.rescue.structs import QLearner, Scratch, events_for, kernel_args, plain, scratch_for
+from edlc.sim.rescue.structs import Scratch, events_for, kernel_args, scratch_for
 from edlc.xbt._tree import index_tree
 from edlc.xbt.batched.base import QTable
 from edlc.xbt.errors import XbtError
@@ -186,6 +186,7 @@ class CompiledRescueQ:
         self._per_robot = 0
         self._scratch = self._new_scratch(0)
         self._events = events_for(0)
+        self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
 
     def _new_scratch(self, width: int) -> Scratch:
         """The kernel's buffers, over the engine's own outputs."""
@@ -201,6 +202,7 @@ class CompiledRescueQ:
         self._per_robot = max_events_per_robot(degree)
         self._scratch = self._new_scratch(degree + 1)
         self._events = events_for(self.n_agents * self._per_robot)
+        self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
         self._store.fit(graph.n_nodes, n_targets)
 
     # -- ticking --------------------------------------------------------------------------------
@@ -229,10 +231,19 @@ class CompiledRescueQ:
         seen[:, SEEN_KEY] = -1
         seen[:, SEEN_CAND] = -1
         seen[:, SEEN_ANY] = 0
-        learner = QLearner(store.q, store.slot_of, xu, self._slot, self._epsilon, self._alpha, seen)
+        learner = (
+            store.q,
+            store.slot_of,
+            xu,
+            self._slot,
+            self._epsilon,
+            self._alpha,
+            seen,
+        )  # QLearner
         n_events = rescue_q_tick(
-            *kernel_args(ctx),
-            *plain(self._events, self._scratch, learner),
+            *kernel_args(ctx, costs=True),
+            *self._buffers,
+            learner,
         )
         if n_events:
             ev = self._events

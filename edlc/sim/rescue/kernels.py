@@ -293,8 +293,8 @@ def _rescue_q_tick(robots, tick, world, plans, rules, samples, events, scratch, 
 def rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
     """:func:`_rescue_tick` on its structs given as plain tuples.
 
-    numba dispatches plain tuples in C, a NamedTuple through Python (:func:`~edlc.sim.rescue.
-    structs.plain`); the structs are rebuilt here, in the compiled code.
+    numba dispatches plain tuples in C, a NamedTuple through Python (:data:`~edlc.sim.rescue.
+    structs.Plain`); the structs are rebuilt here, in the compiled code.
     """
     return _rescue_tick(
         S.Robots(*robots), S.Tick(*tick), S.WorldGraph(*world), S.Plans(*plans), S.Rules(*rules),

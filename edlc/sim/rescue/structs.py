@@ -34,7 +34,6 @@ __all__ = [
     "WorldGraph",
     "events_for",
     "kernel_args",
-    "plain",
     "plans_of",
     "robots_of",
     "rules_of",
@@ -252,27 +251,38 @@ def scratch_for(n: int, width: int, *, status: Array | None = None, **given: Arr
     )
 
 
-def plain(*structs: tuple[Any, ...]) -> tuple[tuple[Any, ...], ...]:
-    """The structs as plain tuples, the way the kernels' entry points take them.
-
-    numba's dispatcher types a plain tuple in C, a NamedTuple through Python's ``typeof`` (about
-    4 us each): the entry points rebuild the named structs inside the compiled code.
-    """
-    return tuple(map(tuple, structs))
+_NO_COSTS = np.zeros((0, 0, 0))
+"""``Plans.costs`` for the kernels that do not read the plans' costs (all but RL(Q)'s)."""
 
 
-def kernel_args(ctx: RescueSwarm) -> tuple[tuple[Any, ...], ...]:
+Plain = tuple[Any, ...]
+"""A struct as the kernels' entry points take it: a plain tuple of its fields, in order. numba's
+dispatcher types a plain tuple in C, a NamedTuple through Python's ``typeof`` (about 4 us each);
+the entry points rebuild the named structs inside the compiled code."""
+
+
+def kernel_args(
+    ctx: RescueSwarm, *, costs: bool = False
+) -> tuple[Plain, Plain, Plain, Plain, Plain, Plain]:
     """The first six arguments of every tick kernel, over a swarm as it is now (plain tuples).
 
     :class:`Robots`, :class:`Tick`, :class:`WorldGraph`, :class:`Plans`, :class:`Rules` and
-    :class:`SampleLog`: views of the swarm's arrays, cheap (a few microseconds), so made at every
-    call, after the engine has grown the sample buffer and the world has been damaged.
+    :class:`SampleLog`, in their fields' order: views of the swarm's arrays, made at every call
+    (after the engine has grown the sample buffer, the world has been damaged, the plan book has
+    grown) as tuple displays, with no call per struct (this runs every tick). ``costs``: the
+    plans' costs to the targets (the RL(Q) kernel's potentials; stacked when the book changes),
+    else an empty array.
     """
-    return plain(
-        robots_of(ctx.arrays),
-        Tick(int(ctx.tick), ctx.random.u),
-        world_of(ctx),
-        plans_of(ctx),
-        rules_of(ctx),
-        samples_of(ctx.samples),
-    )
+    a, world, school, s = ctx.arrays, ctx.world, ctx.school, ctx.samples
+    graph = world.graph
+    return (
+        (a.node, a.target, a.carrying, a.teacher, a.plan, a.activity, a.reward, a.delivered,
+         a.damage, a.recent),
+        (int(ctx.tick), ctx.random.u),
+        (int(graph.home), world.site_mask, world.targets, graph.indptr, graph.indices, graph.cost),
+        (school.plan_tables(), school.plan_costs() if costs else _NO_COSTS, school.epsilons()),
+        (float(ctx.locate_p), float(ctx.pickup_reward), float(ctx.dropoff_reward),
+         float(ctx.retarget_p), float(ctx.failure_penalty), bool(ctx.explore),
+         bool(ctx.random_fallback), bool(ctx.loop_guard)),
+        (s.count, s.tick, s.src, s.dst, s.cost, s.failed, s.teacher),
+    )  # fmt: skip

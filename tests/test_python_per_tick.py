@@ -18,8 +18,8 @@ from edlc._jit import JIT
 from edlc.experiment import RunConfig, run
 from edlc.sim.scenario import load_scenario
 
-CEILING = 39
-"""Most Python calls a tick may make on ``small`` (measured 2026-12-23: 35.0; paper-static: 51)."""
+CEILING = 29
+"""Most Python calls a tick may make on ``small`` (measured 2026-12-23: 25.0; paper-static: 41)."""
 
 pytestmark = pytest.mark.skipif(not JIT, reason="counts the compiled engine's calls")
 

@@ -251,7 +251,7 @@ class TickEvents:
             return np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0, np.float64)
         if len(self._robots) == 1:  # one call's events (the compiled engine): already in order
             robot = self._robots[0]
-            if robot.size < 2 or bool((robot[1:] >= robot[:-1]).all()):
+            if robot.size < 2 or bool(np.logical_and.reduce(robot[1:] >= robot[:-1])):
                 return robot, self._kinds[0], np.ascontiguousarray(self._values[0])
         robot = np.concatenate(self._robots)
         order = np.argsort(robot, kind="stable")

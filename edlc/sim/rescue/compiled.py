@@ -130,11 +130,11 @@ class CompiledRescue:
         if graph is not self._graph:
             self._fit(graph)
         status = self._status
-        home = np.flatnonzero(arrays.node == graph.home)
+        home = (arrays.node == graph.home).nonzero()[0]  # (methods, not np.*: no Python call)
         if home.size:
             ctx.visit_home(home)  # the school's part of the home branch; drop-offs follow below
         samples = ctx.samples
-        needed = int(samples.count.max()) + self._per_robot
+        needed = int(np.maximum.reduce(samples.count)) + self._per_robot
         if needed > samples.capacity:
             samples.grow(needed)
         school = ctx.school
@@ -149,7 +149,7 @@ class CompiledRescue:
             ctx.events.extend(
                 ev.robot[:n_events].copy(), ev.kind[:n_events].copy(), ev.value[:n_events].copy()
             )
-        np.copyto(self._reward, arrays.reward)
+        self._reward[...] = arrays.reward
         return status, self._reward
 
     def reset(self, agents: np.ndarray | None = None, *, learning: bool = False) -> None:

@@ -109,14 +109,14 @@ class CompiledPhysicsRescue:
             ctx.events.extend(ev_robot, ev_kind, ev_value)
             world.moves += int(np.count_nonzero(ev_kind == _MOVE))
             world.failures += int(np.count_nonzero(ev_kind == _FAILURE))
-        np.copyto(self._reward, ctx.arrays.reward)
+        self._reward[...] = ctx.arrays.reward
         return self._status, self._reward
 
     def _home_branch(self, ctx: RescueSwarm) -> None:
         """``when at_home``: the visit of the idle robots at home; those delivering are done."""
         arrays, done = ctx.arrays, self._done
         done.fill(False)
-        home = np.flatnonzero((arrays.node == ctx.world.graph.home) & (self._branch == IDLE))
+        home = ((arrays.node == ctx.world.graph.home) & (self._branch == IDLE)).nonzero()[0]
         if home.size:
             ctx.home_visit(home)
             delivering = home[arrays.carrying[home]]
@@ -128,7 +128,7 @@ class CompiledPhysicsRescue:
     def _grow_samples(self, ctx: RescueSwarm) -> None:
         """Make room in the sample buffer for the most samples one tick can add."""
         samples = ctx.samples
-        needed = int(samples.count.max()) + self._per_robot
+        needed = int(np.maximum.reduce(samples.count)) + self._per_robot
         if needed > samples.capacity:
             samples.grow(needed)
 

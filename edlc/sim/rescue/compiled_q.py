@@ -219,7 +219,7 @@ class CompiledRescueQ:
         status, xbt_reward = self._status, self._reward
         self._home_branch(ctx, graph.home)
         samples = ctx.samples
-        needed = int(samples.count.max()) + self._per_robot
+        needed = int(np.maximum.reduce(samples.count)) + self._per_robot
         if needed > samples.capacity:
             samples.grow(needed)
         school = ctx.school
@@ -263,7 +263,7 @@ class CompiledRescueQ:
         arrays, done = ctx.arrays, self._done
         done.fill(False)
         self._status.fill(1)  # SUCCEEDED: the robots done at home; the kernel writes the others
-        at_home = np.flatnonzero(arrays.node == home)
+        at_home = (arrays.node == home).nonzero()[0]
         if at_home.size:
             ctx.home_visit(at_home)
             delivering = at_home[arrays.carrying[at_home]]

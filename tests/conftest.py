@@ -1,6 +1,11 @@
-"""Options of the whole suite: ``--fuzz-long`` runs the long fuzz profile (``tests/fuzz/``)."""
+"""Options and fixtures of the whole suite.
+
+``--fuzz-long`` runs the long fuzz profile (``tests/fuzz/``); ``here`` is a fresh working folder.
+"""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import pytest
 
@@ -12,3 +17,10 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         default=False,
         help="run the long fuzz profile (10,000 MCAP mutations, 1,000 input mutations)",
     )
+
+
+@pytest.fixture
+def here(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A fresh folder that is the working folder for the test (where the CLI writes)."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path

@@ -19,12 +19,6 @@ runner = CliRunner()
 FIXTURES = Path(__file__).resolve().parent.parent / "datasets" / "fixtures"
 
 
-@pytest.fixture
-def here(tmp_path, monkeypatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def one_line_error(args: list[str], *words: str) -> None:
     result = runner.invoke(app, args)
     assert result.exit_code == 1, result.output

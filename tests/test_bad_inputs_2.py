@@ -17,12 +17,6 @@ from edlc.cli.app import app
 runner = CliRunner()
 
 
-@pytest.fixture
-def here(tmp_path, monkeypatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def one_line_error(args: list[str], *words: str, code: int = 1) -> str:
     result = runner.invoke(app, args)
     assert result.exit_code == code, result.output

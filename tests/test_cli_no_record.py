@@ -17,12 +17,6 @@ runner = CliRunner()
 SMALL = ("-s", "small", "--set", "episodes=2", "--seed", "4")
 
 
-@pytest.fixture
-def here(tmp_path, monkeypatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def simulate(*args: str):
     return runner.invoke(app, ["simulate", *args])
 

@@ -16,12 +16,6 @@ from edlc.sim.scenario import load_scenario
 runner = CliRunner()
 
 
-@pytest.fixture
-def here(tmp_path, monkeypatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def simulate(*args: str):
     return runner.invoke(app, ["simulate", *args])
 

@@ -16,12 +16,6 @@ ROOT = Path(__file__).resolve().parent.parent
 TINY = ["--robots", "4", "--nodes", "30", "--ticks", "20"]
 
 
-@pytest.fixture
-def here(tmp_path, monkeypatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def ok(args: list[str]) -> str:
     result = runner.invoke(app, args)
     assert result.exit_code == 0, (args, result.output)

@@ -17,7 +17,7 @@ from edlc.cli.app import app
 runner = CliRunner()
 
 
-def one_line_error(args: list[str], *words: str, code: int = 1) -> str:
+def assert_one_line_error(args: list[str], *words: str, code: int = 1) -> str:
     result = runner.invoke(app, args)
     assert result.exit_code == code, result.output
     lines = result.stderr.splitlines()
@@ -29,9 +29,9 @@ def one_line_error(args: list[str], *words: str, code: int = 1) -> str:
     return text
 
 
-def simulate_error(here: Path, text: str, *words: str) -> None:
+def assert_refused(here: Path, text: str, *words: str) -> None:
     (here / "bad.toml").write_text(text)
-    one_line_error(["simulate", "-s", "bad.toml", "-q", "-o", "x.mcap"], "bad.toml", *words)
+    assert_one_line_error(["simulate", "-s", "bad.toml", "-q", "-o", "x.mcap"], "bad.toml", *words)
     assert not (here / "x.mcap").exists()
     assert not list(here.glob("*.partial"))
 
@@ -46,40 +46,44 @@ def simulate_error(here: Path, text: str, *words: str) -> None:
     ],
 )
 def test_a_scenario_nested_too_deep_is_one_line(here: Path, value: str, words: list[str]) -> None:
-    simulate_error(here, f'base = "small"\nx = {value}\n', *words)
+    assert_refused(here, f'base = "small"\nx = {value}\n', *words)
 
 
 def test_a_deep_physics_table_is_refused_before_the_merge(here: Path) -> None:
     deep = "{a = " * 200 + "1" + "}" * 200  # parses, but deeper than any scenario
-    simulate_error(here, f'base = "small"\n[physics]\nx = {deep}\n', "physics: nested more than")
+    assert_refused(here, f'base = "small"\n[physics]\nx = {deep}\n', "physics: nested more than")
 
 
 def test_a_deep_base_file_is_named(here: Path) -> None:
     (here / "deep.toml").write_text('base = "small"\nx = ' + "[" * 10_000 + "]" * 10_000 + "\n")
     (here / "top.toml").write_text('base = "deep.toml"\n')
     args = ["simulate", "-s", "top.toml", "-q", "-o", "x.mcap"]
-    one_line_error(args, "error: deep.toml: invalid TOML: nested too deeply")
+    assert_one_line_error(args, "error: deep.toml: invalid TOML: nested too deeply")
 
 
 @pytest.mark.parametrize("where", ["grid", "overrides"])
 def test_a_sweep_nested_too_deep_is_one_line(here: Path, where: str) -> None:
     deep = "[" * 10_000 + "]" * 10_000
     (here / "s.toml").write_text(f'output = "out"\n[{where}]\nseed = {deep}\n')
-    one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "nested too deeply")
+    assert_one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "nested too deeply")
     (here / "s.toml").write_text(f'output = "out"\n[{where}]\nx = {"[" * 100}1{"]" * 100}\n')
-    one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "nested more than 32 levels deep")
+    assert_one_line_error(
+        ["sweep", "s.toml", "--dry-run"], "s.toml", "nested more than 32 levels deep"
+    )
 
 
 def test_a_design_nested_too_deep_in_a_sweep_is_one_line(here: Path) -> None:
     (here / "d.json").write_text("[" * 100_000 + "]" * 100_000)
     (here / "s.toml").write_text('output = "out"\ndesign = "d.json"\n[grid]\nseed = [0]\n')
-    one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "design", "nested too deeply")
+    assert_one_line_error(["sweep", "s.toml", "--dry-run"], "s.toml", "design", "nested too deeply")
 
 
 def test_a_deep_set_value_is_one_line(here: Path) -> None:
     deep = "[" * 10_000 + "]" * 10_000
-    one_line_error(["simulate", "-s", "small", "--set", f"physics={deep}", "-q", "-o", "x.mcap"])
-    one_line_error(
+    assert_one_line_error(
+        ["simulate", "-s", "small", "--set", f"physics={deep}", "-q", "-o", "x.mcap"]
+    )
+    assert_one_line_error(
         [
             "simulate",
             "-s",
@@ -105,7 +109,7 @@ def test_a_deep_set_value_is_one_line(here: Path) -> None:
     ],
 )
 def test_a_tick_that_overflows_the_clock_is_refused(here: Path, line: str, words: list[str]):
-    simulate_error(here, f'base = "small"\n{line}\n', *words)
+    assert_refused(here, f'base = "small"\n{line}\n', *words)
 
 
 def test_the_longest_run_that_fits_the_clock_is_accepted() -> None:
@@ -140,11 +144,11 @@ def test_the_longest_run_that_fits_the_clock_is_accepted() -> None:
 )
 @pytest.mark.parametrize("world", ["graph", "physics"])
 def test_the_physics_table_is_strict(here: Path, world: str, line: str, words: list[str]) -> None:
-    simulate_error(here, f'base = "small"\nworld = "{world}"\n[physics]\n{line}\n', *words)
+    assert_refused(here, f'base = "small"\nworld = "{world}"\n[physics]\n{line}\n', *words)
 
 
 def test_every_bad_physics_value_is_named_in_one_line(here: Path) -> None:
-    simulate_error(
+    assert_refused(
         here,
         'base = "small"\n[physics]\nsubsteps = "3"\niterations = "3"\n',
         "bad.toml: physics.substeps: must be an integer",
@@ -153,7 +157,7 @@ def test_every_bad_physics_value_is_named_in_one_line(here: Path) -> None:
 
 
 def test_a_physics_table_of_the_wrong_type_is_one_line(here: Path) -> None:
-    simulate_error(here, 'base = "small"\nphysics = 3\n', "physics: must be a table")
+    assert_refused(here, 'base = "small"\nphysics = 3\n', "physics: must be a table")
 
 
 # ---------------------------------------------------------------------------- retrain
@@ -161,7 +165,7 @@ def test_a_physics_table_of_the_wrong_type_is_one_line(here: Path) -> None:
 def test_retrain_refuses_a_bad_teacher_name(here: Path, name: str) -> None:
     static = Path(__file__).resolve().parent.parent / "datasets" / "fixtures" / "static.mcap"
     args = ["retrain", str(static), "-t", "dp", "--name", name, "--registry", "reg"]
-    one_line_error(args, "bad teacher name")
+    assert_one_line_error(args, "bad teacher name")
     assert not (here / "reg").exists() or not list((here / "reg").rglob("*.json"))
 
 
@@ -183,7 +187,7 @@ def test_a_sweep_of_too_many_points_is_refused_at_once(here: Path) -> None:
     from edlc.lifecycle.sweep.spec import MAX_POINTS
 
     (here / "s.toml").write_text(grid(MAX_POINTS + 1))
-    one_line_error(
+    assert_one_line_error(
         ["sweep", "s.toml", "--dry-run"], "s.toml", f"{MAX_POINTS + 1:,} points", f"{MAX_POINTS:,}"
     )
     # a cross product that would never finish expanding: refused before it is built
@@ -192,5 +196,5 @@ def test_a_sweep_of_too_many_points_is_refused_at_once(here: Path) -> None:
         f'output = "out"\nscenario = "small"\n[grid]\nseed = [{values}]\nrobots = [{values}]\n'
         f"ticks = [{values}]\nepisodes = [{values}]\n"
     )
-    one_line_error(["sweep", "s.toml", "--dry-run"], "100,000,000 points")
+    assert_one_line_error(["sweep", "s.toml", "--dry-run"], "100,000,000 points")
     assert not (here / "out").exists()

@@ -6,9 +6,10 @@ numba compiles attribute access on it to a field load (no lookup at run time), a
 field types. They hold views of the engines' arrays (nothing is copied): a kernel writes the
 swarm's arrays in place through :class:`Robots`.
 
-The engines build them with the ``*_of`` functions below from the objects that own the arrays
-(the swarm's :class:`~edlc.sim.rescue.arrays.SwarmArrays`, the
-:class:`~edlc.sim.rescue.arrays.SampleBuffer`, the world, the school).
+The engines pass them as plain tuples of their fields (:data:`Plain`), built by
+:func:`kernel_args` from the objects that own the arrays (the swarm's
+:class:`~edlc.sim.rescue.arrays.SwarmArrays`, the :class:`~edlc.sim.rescue.arrays.SampleBuffer`,
+the world, the school); the kernels' entry points rebuild the named structs.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
-    from edlc.sim.rescue.arrays import SampleBuffer, SwarmArrays
     from edlc.sim.rescue.leaves import RescueSwarm
 
 __all__ = [
@@ -34,12 +34,7 @@ __all__ = [
     "WorldGraph",
     "events_for",
     "kernel_args",
-    "plans_of",
-    "robots_of",
-    "rules_of",
-    "samples_of",
     "scratch_for",
-    "world_of",
 ]
 
 Array = np.ndarray[Any, Any]
@@ -189,45 +184,6 @@ class Drives(NamedTuple):
     start_src: Array
     start_dst: Array
     counts: Array
-
-
-def robots_of(arrays: SwarmArrays) -> Robots:
-    """The :class:`Robots` struct over a swarm's arrays (views, not copies)."""
-    a = arrays
-    return Robots(
-        a.node, a.target, a.carrying, a.teacher, a.plan, a.activity, a.reward, a.delivered,
-        a.damage, a.recent,
-    )  # fmt: skip
-
-
-def samples_of(samples: SampleBuffer) -> SampleLog:
-    """The :class:`SampleLog` struct over a sample buffer (rebuild it after ``grow``)."""
-    s = samples
-    return SampleLog(s.count, s.tick, s.src, s.dst, s.cost, s.failed, s.teacher)
-
-
-def world_of(ctx: RescueSwarm) -> WorldGraph:
-    """The :class:`WorldGraph` of a swarm's world as it is now (rebuild it after damage)."""
-    world = ctx.world
-    graph = world.graph
-    return WorldGraph(
-        int(graph.home), world.site_mask, world.targets, graph.indptr, graph.indices, graph.cost
-    )
-
-
-def plans_of(ctx: RescueSwarm) -> Plans:
-    """The :class:`Plans` struct of a swarm's school as it is now."""
-    school = ctx.school
-    return Plans(school.plan_tables(), school.plan_costs(), school.epsilons())
-
-
-def rules_of(ctx: RescueSwarm) -> Rules:
-    """The :class:`Rules` struct of a swarm (fixed for a run)."""
-    return Rules(
-        float(ctx.locate_p), float(ctx.pickup_reward), float(ctx.dropoff_reward),
-        float(ctx.retarget_p), float(ctx.failure_penalty), bool(ctx.explore),
-        bool(ctx.random_fallback), bool(ctx.loop_guard),
-    )  # fmt: skip
 
 
 def events_for(size: int) -> Events:

@@ -15,6 +15,7 @@ from edlc.xbt.errors import UnknownLeafError, XbtError
 from edlc.xbt.leaves import LeafKind, LeafRegistry
 from edlc.xbt.nodes import (
     Action,
+    Choice,
     Condition,
     ExternalChoice,
     Node,
@@ -22,12 +23,16 @@ from edlc.xbt.nodes import (
     QChoice,
     Repeat,
     Retry,
+    Sequence,
     Timeout,
     Until,
     When,
 )
 
-__all__ = ["IndexedTree", "LeafRef", "index_tree", "resolve_leaves"]
+__all__ = ["PARALLEL_POLICIES", "IndexedTree", "LeafRef", "index_tree", "resolve_leaves"]
+
+PARALLEL_POLICIES = ("all", "any", "success_on_one")
+"""The values of :attr:`Parallel.policy <edlc.xbt.nodes.Parallel.policy>`."""
 
 
 @dataclass(frozen=True)
@@ -71,10 +76,21 @@ def _check_node(node_id: str, node: Node) -> None:
         raise XbtError(f"node {node_id}: {node.kind} times must be >= 1, got {node.times}")
     if isinstance(node, Timeout) and node.ticks < 1:
         raise XbtError(f"node {node_id}: timeout ticks must be >= 1, got {node.ticks}")
-    if isinstance(node, Parallel) and node.policy not in ("all", "any"):
-        raise XbtError(
-            f"node {node_id}: parallel policy must be 'all' or 'any', got {node.policy!r}"
-        )
+    if isinstance(node, Parallel):
+        if node.policy not in PARALLEL_POLICIES:
+            raise XbtError(
+                f"node {node_id}: parallel policy must be 'all', 'any' or 'success_on_one', "
+                f"got {node.policy!r}"
+            )
+        if not isinstance(node.synchronise, bool):
+            raise XbtError(f"node {node_id}: parallel synchronise must be true or false")
+        if not node.synchronise and node.policy != "all":
+            raise XbtError(
+                f"node {node_id}: parallel synchronise=false needs policy 'all', "
+                f"got {node.policy!r}"
+            )
+    if isinstance(node, Sequence | Choice) and not isinstance(node.memory, bool):
+        raise XbtError(f"node {node_id}: {node.kind} memory must be true or false")
     if isinstance(node, ExternalChoice | QChoice) and not isinstance(
         node.child, Action | Condition
     ):

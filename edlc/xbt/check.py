@@ -16,7 +16,17 @@ from dataclasses import dataclass, fields
 
 from edlc.xbt.io.schema import NAME_FIELD, NODE_TYPES, FieldError, Tree, describe
 from edlc.xbt.leaves import LeafKind, LeafRegistry
-from edlc.xbt.nodes import Action, Condition, ExternalChoice, Node, QChoice, Until, When, iter_nodes
+from edlc.xbt.nodes import (
+    Action,
+    Condition,
+    ExternalChoice,
+    Node,
+    Parallel,
+    QChoice,
+    Until,
+    When,
+    iter_nodes,
+)
 
 __all__ = ["Problem", "check", "leaf_refs", "tree_stats"]
 
@@ -155,6 +165,8 @@ def _structure(node: Node) -> list[str]:
                 out.append(f"{node.kind} has no children")
         else:
             out.extend(_field_problem(field.validate, field.key, value))
+    if isinstance(node, Parallel) and node.synchronise is False and node.policy != "all":
+        out.append(f"synchronise: false needs policy 'all', got {node.policy!r}")
     return out
 
 

@@ -109,11 +109,18 @@ class Condition(Node):
 class Sequence(Node):
     """Ticks children in order; FAILED at the first failure, SUCCEEDED when all succeed.
 
-    A RUNNING child is resumed on the next tick without re-ticking the children before it.
+    Attributes:
+        memory: ``True`` (default): a RUNNING child is resumed on the next tick without re-ticking
+            the children before it (py_trees ``Sequence(memory=True)``, BT.CPP
+            ``SequenceWithMemory``). ``False`` (reactive): every tick starts again from the first
+            child; a child RUNNING on the previous tick that is not reached this tick (a child
+            before it failed or is RUNNING) is halted (py_trees ``Sequence(memory=False)``,
+            BT.CPP ``ReactiveSequence``).
     """
 
     kind: ClassVar[str] = "sequence"
     nodes: tuple[Node, ...]
+    memory: bool = True
 
     @property
     def children(self) -> tuple[Node, ...]:  # noqa: D102
@@ -124,11 +131,18 @@ class Sequence(Node):
 class Choice(Node):
     """Ticks children in order; SUCCEEDED at the first success, FAILED when all fail.
 
-    A RUNNING child is resumed on the next tick; if it then fails, the children after it are tried.
+    Attributes:
+        memory: ``True`` (default): a RUNNING child is resumed on the next tick; if it then fails,
+            the children after it are tried (py_trees ``Selector(memory=True)``). ``False``
+            (reactive): every tick starts again from the first child; a child RUNNING on the
+            previous tick that is not reached this tick (a higher-priority child before it
+            succeeded or is RUNNING) is halted (py_trees ``Selector(memory=False)``, BT.CPP
+            ``ReactiveFallback``).
     """
 
     kind: ClassVar[str] = "choice"
     nodes: tuple[Node, ...]
+    memory: bool = True
 
     @property
     def children(self) -> tuple[Node, ...]:  # noqa: D102
@@ -137,17 +151,26 @@ class Choice(Node):
 
 @dataclass(frozen=True)
 class Parallel(Node):
-    """Ticks all unfinished children every tick.
+    """Ticks its children every tick, then decides by ``policy``.
+
+    When the result is decided, children still RUNNING are halted (reset).
 
     Attributes:
-        policy: ``"all"``: SUCCEEDED when all children succeeded, FAILED as soon as one fails;
-            ``"any"``: SUCCEEDED as soon as one succeeds, FAILED when all failed. When the result is
-            decided, children still RUNNING are halted (reset).
+        policy: ``"all"``: SUCCEEDED when all children succeeded, FAILED as soon as one fails
+            (py_trees ``SuccessOnAll``); ``"any"``: SUCCEEDED as soon as one succeeds, FAILED when
+            all failed (failed children are not ticked again); ``"success_on_one"``: FAILED as
+            soon as one fails, else SUCCEEDED as soon as one succeeds (py_trees ``SuccessOnOne``;
+            every child is ticked every tick).
+        synchronise: With ``"all"``: ``True`` (default) skips the children that already succeeded
+            (py_trees ``SuccessOnAll(synchronise=True)``); ``False`` ticks every child every tick,
+            restarting those that succeeded, so all must succeed in the same tick
+            (``SuccessOnAll(synchronise=False)``). Other policies need ``True``.
     """
 
     kind: ClassVar[str] = "parallel"
     nodes: tuple[Node, ...]
-    policy: Literal["all", "any"]
+    policy: Literal["all", "any", "success_on_one"]
+    synchronise: bool = True
 
     @property
     def children(self) -> tuple[Node, ...]:  # noqa: D102

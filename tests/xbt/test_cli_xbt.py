@@ -28,7 +28,7 @@ def test_show_prints_the_fig_1_tree() -> None:
     result = run("show", str(RESCUE))
     assert result.exit_code == 0, result.output
     assert result.stdout == render_text(load(RESCUE))
-    assert result.stdout.splitlines()[0].split() == ["choice", "rescue-robot"]
+    assert result.stdout.splitlines()[0].split() == ["choice", "memory=true", "rescue-robot"]
     assert "rescue-robot/explore/move" in result.stdout
 
 
@@ -62,7 +62,7 @@ def test_show_plain_no_ids_and_output_file(tmp_path: Path) -> None:
     result = run("show", str(RESCUE), "--plain", "--no-ids")
     assert result.exit_code == 0
     assert result.stdout.isascii()
-    assert result.stdout.startswith('choice "rescue-robot"\n|-- when at_home "home"\n')
+    assert result.stdout.startswith('choice memory=true "rescue-robot"\n|-- when at_home "home"\n')
     scel = run("show", str(RESCUE), "-f", "scel", "--plain").stdout
     assert scel.startswith("rescue-robot := home |> rescue |> return |> explore\n")
     target = tmp_path / "rescue.toml"
@@ -106,7 +106,7 @@ def test_check_unknown_leaf_is_one_error_line_with_the_node_path() -> None:
         ("unknown_type.json", "bad/2/move: unknown node type 'externl_choice'"),
         ("missing_children.json", "bad/2/move: sequence: missing field 'children'"),
         ("wrong_times.json", "bad/2/move: times: expected a positive integer, got 'x'"),
-        ("bad_policy.toml", "both: policy: expected 'all' or 'any'"),
+        ("bad_policy.toml", "both: policy: expected 'all', 'any' or 'success_on_one'"),
         ("bad_syntax.toml", "line 5, column 8: invalid TOML"),
     ],
 )

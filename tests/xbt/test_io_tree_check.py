@@ -109,7 +109,7 @@ def test_structure_problems_of_trees_built_in_python() -> None:
     assert got == [
         "s/x: duplicate node id (give siblings distinct names)",
         "s/2: choice has no children",
-        "s/3: policy: expected 'all' or 'any', got 'most'",
+        "s/3: policy: expected 'all', 'any' or 'success_on_one', got 'most'",
         "s/4: times: expected a positive integer, got 0",
         "s/5: child: expected an action or condition, got a sequence",
         "s/6: epsilon: expected a number in [0, 1], got 2.0",

@@ -23,7 +23,7 @@ EXPECTED = {
     "unknown_field.json": "bad/2/move: unknown field 'generator' for external_choice"
     " (did you mean 'generate'? allowed: name, generate, child)",
     "bad_epsilon.json": "bad/2/move: epsilon: expected a number in [0, 1], got 1.5",
-    "bad_policy.toml": "both: policy: expected 'all' or 'any', got 'some'",
+    "bad_policy.toml": "both: policy: expected 'all', 'any' or 'success_on_one', got 'some'",
     "template_not_leaf.json": "bad/2/move: child: expected an action or condition (the template"
     " called with each candidate), got a sequence",
     "bad_syntax.json": "line 5, column 5: invalid JSON: Expecting ',' delimiter",

@@ -37,40 +37,40 @@ DATASETS = Path(__file__).resolve().parents[2] / "datasets" / "xbt"
 BUNDLED = Path(__file__).resolve().parents[2] / "edlc" / "data" / "xbt"
 
 RESCUE_TEXT = """\
-choice                                                rescue-robot
+choice memory=true                                    rescue-robot
 ├── when at_home                                      rescue-robot/home
-│   └── sequence                                      rescue-robot/home/0
+│   └── sequence memory=true                          rescue-robot/home/0
 │       ├── action home_visit                         rescue-robot/home/0/0
 │       └── when carrying                             rescue-robot/home/0/1
 │           └── action drop_off                       rescue-robot/home/0/1/0
 ├── when victim_located                               rescue-robot/rescue
 │   └── action pick_up                                rescue-robot/rescue/0
 ├── when carrying                                     rescue-robot/return
-│   └── sequence                                      rescue-robot/return/0
+│   └── sequence memory=true                          rescue-robot/return/0
 │       ├── action target_home                        rescue-robot/return/0/0
 │       └── external_choice generate=candidate_edges  rescue-robot/return/0/move
 │           └── action go                             rescue-robot/return/0/move/0
-└── sequence                                          rescue-robot/explore
+└── sequence memory=true                              rescue-robot/explore
     ├── action target_victim                          rescue-robot/explore/0
     └── external_choice generate=candidate_edges      rescue-robot/explore/move
         └── action go                                 rescue-robot/explore/move/0
 """
 
 RESCUE_PLAIN = """\
-choice "rescue-robot"
+choice memory=true "rescue-robot"
 |-- when at_home "home"
-|   `-- sequence
+|   `-- sequence memory=true
 |       |-- action home_visit
 |       `-- when carrying
 |           `-- action drop_off
 |-- when victim_located "rescue"
 |   `-- action pick_up
 |-- when carrying "return"
-|   `-- sequence
+|   `-- sequence memory=true
 |       |-- action target_home
 |       `-- external_choice generate=candidate_edges "move"
 |           `-- action go
-`-- sequence "explore"
+`-- sequence memory=true "explore"
     |-- action target_victim
     `-- external_choice generate=candidate_edges "move"
         `-- action go

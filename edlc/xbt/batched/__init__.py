@@ -36,7 +36,7 @@ import numpy as np
 
 from edlc.xbt._tree import IndexedTree, LeafRef, index_tree, resolve_leaves
 from edlc.xbt.batched import choice, composites, decorators
-from edlc.xbt.batched.base import Bank, Builder, Kernel, QTable
+from edlc.xbt.batched.base import Bank, Builder, Halt, Kernel, QTable
 from edlc.xbt.batched.leaves import action_kernel, condition_kernel
 from edlc.xbt.errors import XbtError
 from edlc.xbt.leaves import LeafRegistry
@@ -217,6 +217,25 @@ class BatchedEvaluator:
     def buffers(self) -> tuple[np.ndarray, np.ndarray]:
         """Fresh output buffers (status, reward) of length ``n_agents`` for one kernel."""
         return np.empty(self.n_agents, np.int8), np.empty(self.n_agents, np.float64)
+
+    def halter(self, i: int, depth: int, traced: bool = False) -> Halt:
+        """``halt(agents)``: reset node ``i``'s subtree in the bank of ``depth``.
+
+        With ``traced`` (depth 0 and a tracer), each halt is also recorded as a batch of halt
+        records ``(id of i, agents, INACTIVE, 0.0)`` (see :mod:`edlc.xbt.trace`).
+        """
+        halt = self.bank(depth).halter(i, self.indexed.end[i])
+        record = self._record
+        if not traced or record is None or depth:
+            return halt
+        node_id = self.indexed.ids[i]
+
+        def traced_halt(agents: np.ndarray) -> None:
+            halt(agents)
+            k = len(agents)
+            record(node_id, agents.copy(), np.zeros(k, np.int8), np.zeros(k, np.float64))
+
+        return traced_halt
 
     def build(self, i: int, depth: int) -> Kernel:
         """The kernel of node ``i`` at depth ``depth`` (memoised; traced at depth 0 if on)."""

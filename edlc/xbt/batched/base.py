@@ -139,6 +139,14 @@ class Builder(Protocol):
         """Fresh output buffers (status, reward) of length ``n_agents`` for one kernel."""
         ...
 
+    def halter(self, i: int, depth: int, traced: bool = False) -> Halt:
+        """``halt(agents)``: reset node ``i``'s subtree in the bank of ``depth``.
+
+        With ``traced`` (depth 0 and a tracer), each halt is also recorded as a batch of halt
+        records ``(id of i, agents, INACTIVE, 0.0)`` (see :mod:`edlc.xbt.trace`).
+        """
+        ...
+
     def uniforms(self, slot: int, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The two exploration draws of ``agents`` for exploring q_choice ``slot`` this tick."""
         ...

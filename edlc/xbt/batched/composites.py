@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from edlc.xbt.batched.base import FAILED, I64, INACTIVE, RUNNING, SUCCEEDED, Builder, Kernel
-from edlc.xbt.nodes import Parallel
+from edlc.xbt.nodes import Choice, Parallel, Sequence
 
 __all__ = ["choice", "parallel", "plan", "sequence"]
 
@@ -28,7 +28,57 @@ def choice(b: Builder, i: int, depth: int) -> Kernel:
     return _ordered(b, i, depth, go_on=FAILED)
 
 
+def _reactive(b: Builder, i: int, depth: int, go_on: int) -> Kernel:
+    """Memoryless sequence/choice: from the first child every tick; halt a child left behind."""
+    child_ids = b.indexed.children[i]
+    kids = [b.build(c, depth) for c in child_ids]
+    halts = [b.halter(c, depth, traced=True) for c in child_ids]
+    n = len(kids)
+    running = b.bank(depth).array(i, I64, 0)  # the child RUNNING on the last tick (0 when idle)
+    st_buf, rw_buf = b.buffers()
+    positions = b.arange
+
+    def reactive(ctx: Any, agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = len(agents)
+        st, rw = st_buf[:k], rw_buf[:k]
+        st.fill(go_on)
+        rw.fill(0.0)
+        before = running[agents]  # (a copy)
+        cur = positions[:k]
+        acc = np.zeros(k)
+        for j in range(n):
+            if not len(cur):
+                break
+            sub = agents if len(cur) == k else agents[cur]
+            cs, cr = kids[j](ctx, sub)
+            acc = acc + cr
+            stop = (cs != go_on).nonzero()[0]
+            if not len(stop):
+                continue
+            stop_pos, stop_agents, stopped = cur[stop], sub[stop], cs[stop]
+            st[stop_pos] = stopped
+            rw[stop_pos] = acc[stop]
+            left = before[stop_pos]
+            behind = left > j  # the child that ran is not reached this tick: halt it
+            if behind.any():
+                for c in np.unique(left[behind]).tolist():
+                    halts[c](stop_agents[left == c])
+            running[stop_agents] = (stopped == RUNNING) * j
+            keep = (cs == go_on).nonzero()[0]
+            cur, acc = cur[keep], acc[keep]
+        if len(cur):
+            rw[cur] = acc
+            running[agents[cur]] = 0
+        return st, rw
+
+    return reactive
+
+
 def _ordered(b: Builder, i: int, depth: int, go_on: int) -> Kernel:
+    node = b.indexed.nodes[i]
+    assert isinstance(node, Sequence | Choice)
+    if not node.memory:
+        return _reactive(b, i, depth, go_on)
     kids = [b.build(c, depth) for c in b.indexed.children[i]]
     n = len(kids)
     resume = b.bank(depth).array(i, I64, 0)  # index of the RUNNING child (0 when idle)
@@ -95,14 +145,15 @@ def _ordered(b: Builder, i: int, depth: int, go_on: int) -> Kernel:
 
 
 def parallel(b: Builder, i: int, depth: int) -> Kernel:
-    """Parallel: tick every unfinished child, then decide by policy; halt RUNNING children."""
+    """Parallel: tick the children (unfinished ones if synchronised), decide; halt RUNNING ones."""
     child_ids = b.indexed.children[i]
     kids = [b.build(c, depth) for c in child_ids]
     bank = b.bank(depth)
     halts = [bank.halter(c, b.indexed.end[c]) for c in child_ids]
     node = b.indexed.nodes[i]
     assert isinstance(node, Parallel)
-    n, need_all = len(kids), node.policy == "all"
+    n, policy = len(kids), node.policy
+    keep = policy == "any" or (policy == "all" and node.synchronise)  # as the reference
     statuses = bank.array(i, np.int8, INACTIVE, (n,))
     unfinished = np.array([True, False, False, True])  # by status value
     st_buf, rw_buf = b.buffers()
@@ -111,7 +162,7 @@ def parallel(b: Builder, i: int, depth: int) -> Kernel:
         k = len(agents)
         st, rw = st_buf[:k], rw_buf[:k]
         rw.fill(0.0)
-        sub = statuses[agents]  # (k, n) copy
+        sub = statuses[agents] if keep else np.zeros((k, n), np.int8)  # (k, n) copy
         for j in range(n):
             todo = (unfinished[sub[:, j]]).nonzero()[0]
             if not len(todo):
@@ -119,12 +170,15 @@ def parallel(b: Builder, i: int, depth: int) -> Kernel:
             cs, cr = kids[j](ctx, agents[todo])
             sub[todo, j] = cs
             rw[todo] += cr
-        if need_all:
-            failed = (sub == FAILED).any(axis=1)
-            succeeded = (sub == SUCCEEDED).all(axis=1) & ~failed
-        else:
+        if policy == "any":
             succeeded = (sub == SUCCEEDED).any(axis=1)
             failed = (sub == FAILED).all(axis=1) & ~succeeded
+        else:
+            failed = (sub == FAILED).any(axis=1)
+            if policy == "all":
+                succeeded = (sub == SUCCEEDED).all(axis=1) & ~failed
+            else:  # success_on_one
+                succeeded = ((sub == SUCCEEDED).any(axis=1) | (n == 0)) & ~failed
         st.fill(RUNNING)
         st[succeeded] = SUCCEEDED
         st[failed] = FAILED
@@ -135,7 +189,8 @@ def parallel(b: Builder, i: int, depth: int) -> Kernel:
                 if halt.any():
                     halts[j](agents[halt])
             sub[decided] = INACTIVE
-        statuses[agents] = sub
+        if keep:
+            statuses[agents] = sub
         return st, rw
 
     return run

@@ -2,7 +2,9 @@
 
 The canonical form is what :func:`dump` writes: a :class:`~edlc.xbt.io.schema.Tree` as a document
 ``{"xbt": 1, "name": ..., "description": ..., "root": {...}}`` (a bare :class:`~edlc.xbt.nodes.Node`
-as a node object), keys in schema order, every field written (defaults included), JSON indented by
+as a node object), keys in schema order, every field written (defaults included, except the
+``memory`` of sequences/choices and the ``synchronise`` of parallels, left out at their default
+``true`` so that files and digests written before they existed are unchanged), JSON indented by
 2 spaces, TOML as ``tomli_w`` writes it (a node is a ``[table]`` or an ``[[array of tables]]``
 entry; a list of children that each fit on one line is an array of inline tables).
 ``dump(load(x)) == x`` for canonical files and ``load(dump(t)) == t`` for every valid tree.
@@ -53,6 +55,8 @@ def _node_data(node: Node) -> dict[str, Any]:
         data["name"] = node.name
     for field in spec.fields:
         value = getattr(node, field.attr)
+        if field.omit_default and value == field.default:
+            continue
         if field.key == "child":
             data["child"] = _node_data(value)
         elif field.key == "children":

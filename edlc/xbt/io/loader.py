@@ -292,6 +292,11 @@ class _Parser:
                 )
             else:
                 kwargs[field.attr] = self.scalar(field.validate, field.key, value, node_id)
+        if kwargs.get("synchronise") is False and kwargs.get("policy") != "all":
+            raise self.error(
+                node_id,
+                f"synchronise: false needs policy 'all', got {describe(kwargs.get('policy'))}",
+            )
         return spec.cls(**kwargs)
 
     def scalar(self, validate: Any, key: str, value: Any, node_id: str) -> Any:

@@ -126,8 +126,14 @@ def _leaf_name(value: Any) -> str:
 
 
 def _policy(value: Any) -> str:
-    if value not in ("all", "any") or not isinstance(value, str):
-        raise FieldError(f"expected 'all' or 'any', got {describe(value)}")
+    if not isinstance(value, str) or value not in ("all", "any", "success_on_one"):
+        raise FieldError(f"expected 'all', 'any' or 'success_on_one', got {describe(value)}")
+    return value
+
+
+def _bool(value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise FieldError(f"expected true or false, got {describe(value)}")
     return value
 
 
@@ -164,6 +170,9 @@ class FieldSpec:
         validate: Validator of a scalar value (``None`` for ``child`` / ``children``).
         required: Whether files must give it.
         default: The value used when an optional field is absent.
+        omit_default: The canonical form leaves the field out when it has its default (fields
+            added after files and digests existed: ``memory``, ``synchronise``), so files and
+            digests of trees that do not use them are unchanged.
     """
 
     key: str
@@ -171,6 +180,7 @@ class FieldSpec:
     validate: Callable[[Any], Any] | None = None
     required: bool = True
     default: Any = None
+    omit_default: bool = False
 
 
 @dataclass(frozen=True)
@@ -200,6 +210,10 @@ _CHILD = FieldSpec("child", "child")
 _CHILDREN = FieldSpec("children", "nodes")
 _CONDITION = FieldSpec("condition", "condition", _leaf_name)
 _GENERATE = FieldSpec("generate", "generate", _leaf_name)
+_MEMORY = FieldSpec("memory", "memory", _bool, required=False, default=True, omit_default=True)
+_SYNCHRONISE = FieldSpec(
+    "synchronise", "synchronise", _bool, required=False, default=True, omit_default=True
+)
 
 
 def _spec(cls: type[Node], *fields: FieldSpec, leaf_child: bool = False) -> NodeSpec:
@@ -211,9 +225,9 @@ NODE_TYPES: dict[str, NodeSpec] = {
     for spec in (
         _spec(Action, _LEAF),
         _spec(Condition, _LEAF),
-        _spec(Sequence, _CHILDREN),
-        _spec(Choice, _CHILDREN),
-        _spec(Parallel, FieldSpec("policy", "policy", _policy), _CHILDREN),
+        _spec(Sequence, _MEMORY, _CHILDREN),
+        _spec(Choice, _MEMORY, _CHILDREN),
+        _spec(Parallel, FieldSpec("policy", "policy", _policy), _SYNCHRONISE, _CHILDREN),
         _spec(ExternalChoice, _GENERATE, _CHILD, leaf_child=True),
         _spec(
             QChoice,

@@ -96,8 +96,12 @@ class Builder(Protocol):
         """The closure of node ``i`` (virtual: greedy, no learning, untraced)."""
         ...
 
-    def halter(self, i: int) -> Halt:
-        """A function resetting the memory of node ``i``'s subtree (``i`` included)."""
+    def halter(self, i: int, traced: bool = False) -> Halt:
+        """A function resetting the memory of node ``i``'s subtree (``i`` included).
+
+        With ``traced``, the halt of a real tick is also recorded: ``(agent, id of i, INACTIVE,
+        0.0)`` (the halt record; see :mod:`edlc.xbt.trace`).
+        """
         ...
 
 

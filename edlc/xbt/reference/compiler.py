@@ -33,7 +33,7 @@ from edlc.xbt.nodes import (
     When,
 )
 from edlc.xbt.reference import choice, composites, decorators, leaves
-from edlc.xbt.reference.base import AgentMemory, Builder, Halt, Run, initial_slots
+from edlc.xbt.reference.base import INACTIVE, AgentMemory, Builder, Halt, Run, initial_slots
 
 __all__ = ["BUILDERS", "ReferenceCompiler"]
 
@@ -96,10 +96,24 @@ class ReferenceCompiler:
             self._built[key] = run
         return self._built[key]
 
-    def halter(self, i: int) -> Halt:
-        """A function resetting the memory of node ``i``'s subtree (``i`` included)."""
+    def halter(self, i: int, traced: bool = False) -> Halt:
+        """A function resetting the memory of node ``i``'s subtree (``i`` included).
+
+        With ``traced`` (and a tracer), halts in real memory are recorded as
+        ``(agent, id, INACTIVE, 0.0)``.
+        """
         lo, hi, init = i, self.tree.end[i], self.init
         idle = init[lo:hi]
+        record, node_id = self.record, self.tree.ids[i]
+
+        if traced and record is not None:
+
+            def traced_halt(m: AgentMemory) -> None:
+                m.slots[lo:hi] = idle
+                if not m.virtual:
+                    record(m.agent, node_id, INACTIVE, 0.0)
+
+            return traced_halt
 
         def halt(m: AgentMemory) -> None:
             m.slots[lo:hi] = idle

@@ -1,15 +1,17 @@
 """The reference closures of the composites: sequence, choice, parallel and plan.
 
-Sequence and choice resume at a RUNNING child; parallel ticks every unfinished child and halts the
-RUNNING ones once the result is decided; plan ranks its children by one virtual tick each, then
-runs them as a choice. See ``docs/xbt-semantics.md``.
+Sequence and choice resume at a RUNNING child (``memory=True``) or start again from the first child
+every tick and halt a RUNNING child no longer reached (``memory=False``, traced as a halt record);
+parallel ticks its (unfinished) children and halts the RUNNING ones once the result is decided by
+its policy; plan ranks its children by one virtual tick each, then runs them as a choice. See
+``docs/xbt-semantics.md``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from edlc.xbt.nodes import Parallel, Status
+from edlc.xbt.nodes import Choice, Parallel, Sequence, Status
 from edlc.xbt.reference.base import (
     FAILED,
     INACTIVE,
@@ -25,17 +27,45 @@ __all__ = ["choice", "parallel", "plan", "sequence"]
 
 
 def sequence(b: Builder, i: int, virtual: bool) -> Run:
-    """Sequence: continue while children succeed; resume at the RUNNING child."""
+    """Sequence: continue while children succeed; resume at the RUNNING child, or re-tick all."""
     return _ordered(b, i, virtual, go_on=SUCCEEDED)
 
 
 def choice(b: Builder, i: int, virtual: bool) -> Run:
-    """Choice: continue while children fail; resume at the RUNNING child."""
+    """Choice: continue while children fail; resume at the RUNNING child, or re-tick all."""
     return _ordered(b, i, virtual, go_on=FAILED)
+
+
+def _reactive(b: Builder, i: int, virtual: bool, go_on: Status) -> Run:
+    """Memoryless sequence/choice: from the first child every tick; halt a child left behind."""
+    kids = children(b, i, virtual)
+    halts = [b.halter(c, traced=True) for c in b.tree.children[i]]
+    n = len(kids)
+
+    def reactive(state: Any, m: AgentMemory) -> tuple[Status, float]:
+        slots = m.slots
+        before = slots[i]  # the child RUNNING on the previous tick (0 when idle)
+        total = 0.0
+        for j in range(n):
+            status, reward = kids[j](state, m)
+            total += reward
+            if status is not go_on:
+                if before > j:  # the child that ran is not reached this tick: halt it
+                    halts[before](m)
+                slots[i] = j if status is RUNNING else 0
+                return status, total
+        slots[i] = 0
+        return go_on, total
+
+    return reactive
 
 
 def _ordered(b: Builder, i: int, virtual: bool, go_on: Status) -> Run:
     """Sequence (continue while children succeed) or choice (continue while they fail)."""
+    node = b.tree.nodes[i]
+    assert isinstance(node, Sequence | Choice)
+    if not node.memory:
+        return _reactive(b, i, virtual, go_on)
     kids = children(b, i, virtual)
     n = len(kids)
 
@@ -55,39 +85,38 @@ def _ordered(b: Builder, i: int, virtual: bool, go_on: Status) -> Run:
 
 
 def parallel(b: Builder, i: int, virtual: bool) -> Run:
-    """Parallel: tick every unfinished child, then decide by policy; halt RUNNING children."""
+    """Parallel: tick the children (unfinished ones if synchronised), decide; halt RUNNING ones."""
     node = b.tree.nodes[i]
     assert isinstance(node, Parallel)
     kids = children(b, i, virtual)
     halts = [b.halter(c) for c in b.tree.children[i]]
-    n, need_all = len(kids), node.policy == "all"
+    n, policy = len(kids), node.policy
+    # "all" synchronised and "any" keep finished children's statuses between ticks; the others
+    # tick every child every tick ("success_on_one" is decided as soon as any child finishes).
+    keep = policy == "any" or (policy == "all" and node.synchronise)
+
+    def decide(statuses: list[Status]) -> Status | None:
+        if policy == "any":
+            if SUCCEEDED in statuses:
+                return SUCCEEDED
+            return FAILED if all(s is FAILED for s in statuses) else None
+        if FAILED in statuses:
+            return FAILED
+        if policy == "all":
+            return SUCCEEDED if all(s is SUCCEEDED for s in statuses) else None
+        return SUCCEEDED if SUCCEEDED in statuses or not statuses else None
 
     def parallel(state: Any, m: AgentMemory) -> tuple[Status, float]:
         slots = m.slots
-        statuses = slots[i] or [INACTIVE] * n
+        statuses = (slots[i] if keep else None) or [INACTIVE] * n
         total = 0.0
         for j in range(n):
             if statuses[j] is INACTIVE or statuses[j] is RUNNING:
                 statuses[j], reward = kids[j](state, m)
                 total += reward
-        if need_all:
-            decided = (
-                FAILED
-                if FAILED in statuses
-                else SUCCEEDED
-                if all(s is SUCCEEDED for s in statuses)
-                else None
-            )
-        else:
-            decided = (
-                SUCCEEDED
-                if SUCCEEDED in statuses
-                else FAILED
-                if all(s is FAILED for s in statuses)
-                else None
-            )
+        decided = decide(statuses)
         if decided is None:
-            slots[i] = statuses
+            slots[i] = statuses if keep else None
             return RUNNING, total
         for j in range(n):
             if statuses[j] is RUNNING:

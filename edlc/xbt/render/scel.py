@@ -10,7 +10,11 @@ action ``a``         ``a``                                       same
 condition ``c``      ``qry(c)@self``                             same
 sequence             ``P ; Q``  (sequential composition)         same
 choice               ``P ▷ Q``  (``Q`` runs if ``P`` fails)       ``P |> Q``
-parallel(all/any)    ``all(P | Q)`` / ``any(P | Q)``             same
+sequence, reactive   ``{reactive}(P ; Q)``  (``memory=false``)     same
+choice, reactive     ``{reactive}(P ▷ Q)``                       ``{reactive}(P |> Q)``
+parallel(policy)     ``all(P | Q)`` / ``any(P | Q)`` /           same
+                     ``success_on_one(P | Q)``
+parallel, unsync.    ``all{unsynchronised}(P | Q)``              same
 when(c)              ``[c] P``  (guard, re-tested every tick)    same
 until(c)             ``until[c](P)``                             same
 negate               ``negate(P)``                               same
@@ -161,14 +165,17 @@ class _Translator:
             return _ident(node.leaf), _ATOM
         if isinstance(node, Condition):
             return f"qry({_ident(node.leaf)})@self", _ATOM
-        if isinstance(node, Sequence):
-            return self._infix(node, node_id, s.seq, "nil")
-        if isinstance(node, Choice):
-            return self._infix(node, node_id, s.choice, "fail")
+        if isinstance(node, Sequence | Choice):
+            op, empty = (s.seq, "nil") if isinstance(node, Sequence) else (s.choice, "fail")
+            text, cls = self._infix(node, node_id, op, empty)
+            if not node.memory and len(node.nodes) > 1:  # re-ticked from the first child
+                return f"{{reactive}}({text})", _ATOM
+            return text, cls
         if isinstance(node, Parallel):
             kids = self._kids(node, node_id)
             inner = s.par.join(self._operand(k) for k in kids) if kids else "nil"
-            return f"{node.policy}({inner})", _ATOM
+            note = "{unsynchronised}" if not node.synchronise else ""
+            return f"{node.policy}{note}({inner})", _ATOM
         if isinstance(node, Plan):
             text, _ = self._infix(node, node_id, s.choice, "fail")
             return f"{{plan}}({text})", _ATOM

@@ -2,9 +2,9 @@
 
 Example (``render_text(load("edlc/data/xbt/rescue.json"))``, first lines)::
 
-    choice                                       rescue-robot
+    choice memory=true                           rescue-robot
     ├── when at_home                             rescue-robot/home
-    │   └── sequence                             rescue-robot/home/0
+    │   └── sequence memory=true                 rescue-robot/home/0
 """
 
 from __future__ import annotations
@@ -41,9 +41,12 @@ def walk(root: Node) -> list[tuple[str, Node, int, tuple[bool, ...]]]:
 def node_parts(node: Node) -> tuple[str, list[str]]:
     """Split a node's description into a head and parameters.
 
+    Sequences and choices always show ``memory``, parallels with policy ``all`` always show
+    ``synchronise`` (booleans as in files: ``true``/``false``).
+
     Returns:
         The kind with the leaf or condition name (``"when at_home"``) and the other parameters as
-        ``key=value`` strings (``["times=3"]``).
+        ``key=value`` strings (``["times=3"]``, ``["memory=false"]``).
     """
     spec = NODE_TYPES.get(node.kind)
     head, params = node.kind, []
@@ -53,6 +56,10 @@ def node_parts(node: Node) -> tuple[str, list[str]]:
         value = getattr(node, field.attr)
         if field.key in _MAIN_FIELD:
             head = f"{head} {value}"
+        elif field.key == "synchronise" and getattr(node, "policy", None) != "all":
+            continue  # meaningful (and shown) with policy "all" only
+        elif isinstance(value, bool):
+            params.append(f"{field.key}={'true' if value else 'false'}")
         else:
             params.append(f"{field.key}={value}")
     return head, params

@@ -229,6 +229,16 @@ def replay(
             help="Render the Rerun view at the last selected tick to this PNG (headless viewer).",
         ),
     ] = None,
+    robot: Annotated[
+        int | None,
+        typer.Option(
+            "--robot",
+            min=0,
+            metavar="N",
+            help="In the Rerun tree panel (--rrd, --rerun, --screenshot), colour robot N's path "
+            "(of each swarm) instead of the share of robots per status; needs /xbt/trace.",
+        ),
+    ] = None,
     verify: Annotated[
         bool,
         typer.Option(
@@ -300,6 +310,7 @@ def replay(
         edlc replay runs/small.mcap --episodes 2:3 --topics rewards --json
         edlc replay runs/small.mcap --rrd small.rrd && rerun small.rrd
         edlc replay runs/small.mcap --screenshot view.png
+        edlc replay runs/traced.mcap --rrd traced.rrd --robot 3
         edlc replay runs/cat.mcap --fork-at 6250 -t oracle -o runs/cat-oracle.mcap
     """
     from edlc.replay.playback import Selection, open_playback, parse_episodes
@@ -328,6 +339,8 @@ def replay(
         exclude=exclude,
         episodes=parse_episodes(episodes) if episodes is not None else None,
     )
+    if robot is not None and not (rrd or rerun or screenshot):
+        raise typer.BadParameter("is for --rrd, --rerun or --screenshot", param_hint="--robot")
     playback = open_playback(run, selection)
     for warning in playback.run.warnings:
         print_err(f"warning: {warning}")
@@ -339,12 +352,14 @@ def replay(
             playback.run.topics[t].schema == "edlc.GraphSnapshot" for t in playback.topics
         )  # draw the graph in force at --start
         if rrd is not None:
-            say(rerun_export.export_rrd(playback.run, rrd, carry_graph=carry).describe())
+            report = rerun_export.export_rrd(playback.run, rrd, carry_graph=carry, robot=robot)
+            say(report.describe())
         if screenshot is not None:
-            path = rerun_export.screenshot(playback.run, screenshot, carry_graph=carry)
+            path = rerun_export.screenshot(playback.run, screenshot, carry_graph=carry, robot=robot)
             say(f"wrote {path}")
         if rerun:
-            say(rerun_export.spawn_viewer(playback.run, carry_graph=carry).describe())
+            report = rerun_export.spawn_viewer(playback.run, carry_graph=carry, robot=robot)
+            say(report.describe())
         if as_json:
             _json_stream(playback)
         return

@@ -38,6 +38,7 @@ from typing import Any
 from edlc.record.errors import RecordError
 from edlc.record.reader import Run
 from edlc.replay.rerun.log import log_run, teacher_names
+from edlc.replay.rerun.tree import TREE_ENTITY, robot_problem
 
 __all__ = [
     "ExportReport",
@@ -70,6 +71,7 @@ class ExportReport:
 def _blueprint(*, screenshot_layout: bool = False) -> Any:
     """The default layout; for screenshots with the time panel collapsed and playback paused."""
     import rerun.blueprint as rrb
+    import rerun.blueprint.archetypes as rba
 
     if screenshot_layout:
         panel = rrb.TimePanel(timeline="tick", state="collapsed", play_state="paused")
@@ -78,6 +80,15 @@ def _blueprint(*, screenshot_layout: bool = False) -> Any:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(origin="world", name="world"),
+            rrb.GraphView(  # the positions are a computed tidy layout: no forces move the nodes
+                origin=TREE_ENTITY,
+                name="XBT design (xbt/tree)",
+                force_link=rba.ForceLink(enabled=False),
+                force_many_body=rba.ForceManyBody(enabled=False),
+                force_position=rba.ForcePosition(enabled=False),
+                force_collision_radius=rba.ForceCollisionRadius(enabled=False),
+                force_center=rba.ForceCenter(enabled=False),
+            ),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="episodes/reward", name="episode reward per teacher"),
                 rrb.TimeSeriesView(origin="episodes/epsilon", name="epsilon per teacher"),
@@ -88,7 +99,7 @@ def _blueprint(*, screenshot_layout: bool = False) -> Any:
                     name="events, log, messages",
                 ),
             ),
-            column_shares=[3, 2],
+            column_shares=[4, 5, 3],
         ),
         panel,
         collapse_panels=True,
@@ -122,6 +133,7 @@ def export_rrd(
     blueprint: bool = True,
     screenshot_layout: bool = False,
     carry_graph: bool = True,
+    robot: int | None = None,
 ) -> ExportReport:
     """Write a run (or a selection of it) to a Rerun ``.rrd`` file, without a viewer.
 
@@ -133,13 +145,15 @@ def export_rrd(
         blueprint: Store a default layout (world view, reward/epsilon plots, text logs).
         screenshot_layout: In that layout, collapse the time panel and do not play.
         carry_graph: See :func:`log_run`.
+        robot: See :func:`log_run`.
 
     Returns:
         Rows per entity.
 
     Raises:
-        RerunError: The file cannot be written.
+        RerunError: The file cannot be written, or ``robot`` is not a traced robot of the run.
     """
+    _check_robot(run, robot)
     out = Path(out)
     if out.is_dir():
         raise RerunError(f"{out} is a directory, not an .rrd file")
@@ -154,7 +168,7 @@ def export_rrd(
             text = " ".join(str(exc).split()) or type(exc).__name__
             raise RerunError(f"cannot write {out}: {text}") from None
         rec.send_recording_name(Path(run.path).name)
-        rows = log_run(run, rec, carry_graph=carry_graph)
+        rows = log_run(run, rec, carry_graph=carry_graph, robot=robot)
         rec.flush(timeout_sec=60.0)
     finally:
         rec.disconnect()
@@ -162,7 +176,11 @@ def export_rrd(
 
 
 def spawn_viewer(
-    run: Run, *, application_id: str = "edlc", carry_graph: bool = True
+    run: Run,
+    *,
+    application_id: str = "edlc",
+    carry_graph: bool = True,
+    robot: int | None = None,
 ) -> ExportReport:
     """Start the Rerun viewer (``rr.spawn``) and stream a run into it.
 
@@ -170,13 +188,16 @@ def spawn_viewer(
         run: The run.
         application_id: Rerun application id.
         carry_graph: See :func:`log_run`.
+        robot: See :func:`log_run`.
 
     Returns:
         Rows per entity.
 
     Raises:
-        RerunError: There is no display, or the viewer cannot be started.
+        RerunError: There is no display, the viewer cannot be started, or ``robot`` is not a
+            traced robot of the run.
     """
+    _check_robot(run, robot)
     prepare_viewer("write a file with --rrd OUT.rrd and open it with `rerun OUT.rrd`")
     rec = _stream(run.path, application_id, None)
     try:
@@ -185,9 +206,17 @@ def spawn_viewer(
     except Exception as exc:
         text = " ".join(str(exc).split()) or type(exc).__name__
         raise RerunError(f"cannot start the Rerun viewer: {text.split('. ')[0]}") from None
-    rows = log_run(run, rec, carry_graph=carry_graph)
+    rows = log_run(run, rec, carry_graph=carry_graph, robot=robot)
     rec.flush(timeout_sec=60.0)
     return ExportReport(None, rows)
+
+
+def _check_robot(run: Run, robot: int | None) -> None:
+    """Refuse a ``robot`` the run's trace does not have (before anything is written)."""
+    if robot is not None:
+        problem = robot_problem(run, robot)
+        if problem is not None:
+            raise RerunError(problem)
 
 
 def prepare_viewer(hint: str) -> None:
@@ -231,6 +260,7 @@ def screenshot(
     *,
     tick: int | None = None,
     carry_graph: bool = True,
+    robot: int | None = None,
     width: int = 1600,
     height: int = 900,
     timeout: float = 60.0,
@@ -249,6 +279,7 @@ def screenshot(
         out: The PNG to write.
         tick: The tick to show; default the last tick of the run.
         carry_graph: See :func:`log_run`.
+        robot: See :func:`log_run`.
         width: Window width in logical points (and of the PNG).
         height: Window height.
         timeout: Seconds to wait for the viewer to start and to load.
@@ -257,7 +288,8 @@ def screenshot(
         The PNG path.
 
     Raises:
-        RerunError: The viewer failed (e.g. no usable graphics adapter) or timed out.
+        RerunError: The viewer failed (e.g. no usable graphics adapter) or timed out, or
+            ``robot`` is not a traced robot of the run.
     """
     import subprocess
     import tempfile
@@ -266,13 +298,14 @@ def screenshot(
     from PIL import Image
     from rerun.experimental import ViewerClient
 
+    _check_robot(run, robot)
     out = Path(out)
     if tick is None:
         tick = run.last_tick or 0
     port = _free_port()
     with tempfile.TemporaryDirectory(prefix="edlc-shot-") as tmp:
         rrd, png, err = Path(tmp) / "view.rrd", Path(tmp) / "view.png", Path(tmp) / "viewer.log"
-        export_rrd(run, rrd, screenshot_layout=True, carry_graph=carry_graph)
+        export_rrd(run, rrd, screenshot_layout=True, carry_graph=carry_graph, robot=robot)
         cmd = [
             str(_viewer_binary()),
             "--headless",

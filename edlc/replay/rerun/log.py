@@ -18,6 +18,15 @@ import pandas as pd
 from edlc.record import schemas as S
 from edlc.record.reader import Run, read_run
 from edlc.replay.playback import ACTIVITY_NAMES
+from edlc.replay.rerun.tree import (
+    DX,
+    TREE_ENTITY,
+    TreeLayout,
+    design_layout,
+    trace_frame,
+    trace_ids,
+    tree_ticks,
+)
 
 __all__ = ["log_run", "teacher_names"]
 
@@ -152,12 +161,14 @@ class LiveState:
         nodes: Every graph snapshot's nodes seen so far (robot positions of later pieces).
         radius: The robots' radius (from the first snapshot's extent, as the export's).
         started: The static annotation context has been sent.
+        tree: The design's layout and the swarms whose trees were sent (once, static).
     """
 
     log: _Logger
     nodes: pd.DataFrame | None = None
     radius: float = 1.0
     started: bool = False
+    tree: tuple[TreeLayout, list[int]] | None = None
 
 
 def _graph(
@@ -417,8 +428,79 @@ def _trace(log: _Logger, run: Run) -> None:
                 log.scalars(f"xbt/{key}/{path}", counts.index.to_numpy(), counts[name].to_numpy())
 
 
+def _swarms(run: Run, trace: pd.DataFrame | None) -> list[int]:
+    """The swarms of a run: those traced, else those of ``/swarm/state``, else swarm 0."""
+    if trace is not None:
+        return sorted(int(s) for s in trace["swarm"].unique())
+    found = {int(s) for _, df in _frames(run, "edlc.SwarmState") for s in df["swarm"].unique()}
+    return sorted(found) or [0]
+
+
+def _tree(log: _Logger, run: Run, robot: int | None, live: LiveState | None) -> None:
+    """``xbt/tree/swarm<k>``: the design drawn as a graph, coloured per traced tick."""
+    rr, rec = log.rr, log.rec
+    trace = trace_frame(run)
+    if live is not None and live.tree is not None:
+        layout, swarms = live.tree
+    else:
+        found = design_layout(run, trace_ids(trace))
+        if found is None:
+            return
+        layout, swarms = found, _swarms(run, trace)
+        # a live run's first piece tells from the config whether traces will follow
+        traced = trace is not None or (live is not None and bool(run.config.get("trace_xbt")))
+        n = len(layout.ids)
+        for k, swarm in enumerate(swarms):
+            entity = f"{TREE_ENTITY}/swarm{swarm}"
+            shift = np.array([k * (layout.width + 2 * DX), 0.0])
+            # traced: the labels and colours are logged per tick (a static one would hide them);
+            # untraced: static labels, no colours
+            labels = None if traced else _swarm_labels(layout.labels, swarm, len(swarms))
+            nodes = rr.GraphNodes(
+                node_ids=layout.ids,
+                positions=layout.positions + shift,
+                labels=labels,
+                show_labels=True,
+            )
+            rec.log(entity, nodes, static=True)
+            rec.log(entity, rr.GraphEdges(layout.edges, graph_type="directed"), static=True)
+        if live is not None:
+            live.tree = (layout, swarms)
+    if trace is None:
+        return
+    n = len(layout.ids)
+    for swarm in swarms:
+        ticks = tree_ticks(trace, layout, swarm, robot)
+        if not len(ticks.ticks):
+            continue
+        labels = []
+        for t in range(len(ticks.ticks)):
+            labels += _swarm_labels(ticks.labels[t * n : (t + 1) * n], swarm, len(swarms))
+        log.send(
+            f"{TREE_ENTITY}/swarm{swarm}",
+            ticks.ticks,
+            [
+                *rr.GraphNodes.columns(colors=ticks.colors.reshape(-1, 3), labels=labels).partition(
+                    np.full(len(ticks.ticks), n)
+                )
+            ],
+        )
+
+
+def _swarm_labels(labels: list[str], swarm: int, swarms: int) -> list[str]:
+    """The labels of one tree; with several swarms, the root's names its swarm."""
+    if swarms < 2 or not labels:
+        return list(labels)
+    return [f"swarm {swarm}: {labels[0]}", *labels[1:]]
+
+
 def log_run(
-    run: Run, rec: Any, *, carry_graph: bool = True, live: LiveState | None = None
+    run: Run,
+    rec: Any,
+    *,
+    carry_graph: bool = True,
+    live: LiveState | None = None,
+    robot: int | None = None,
 ) -> dict[str, int]:
     """Log a run (or a selection of it) to a Rerun recording stream, column-wise.
 
@@ -430,6 +512,8 @@ def log_run(
             is drawn from the start.
         live: For a run logged piece by piece while it runs: the state carried between pieces
             (the pieces together log what one call on the whole run logs).
+        robot: Colour the design's tree by this robot's path (of each swarm) instead of the
+            shares of all robots (see :mod:`edlc.replay.rerun.tree`).
 
     Returns:
         Entity path -> rows logged (so far, for a live run).
@@ -461,4 +545,5 @@ def log_run(
     _messages(log, run)
     _texts(log, run)
     _trace(log, run)
+    _tree(log, run, robot, live)
     return log.rows

@@ -15,6 +15,7 @@ import typer
 
 from edlc import __version__
 from edlc.cli import (
+    cut,
     cycle,
     deploy,
     diff,
@@ -53,6 +54,7 @@ COMMANDS = (
     simulate,
     scenario,
     replay,
+    cut,
     diff,
     info,
     recover,

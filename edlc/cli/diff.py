@@ -17,6 +17,15 @@ def diff(
     a: Annotated[Path, typer.Argument(help="The first run file.")],
     b: Annotated[Path, typer.Argument(help="The second run file.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
+    episodes: Annotated[
+        str | None,
+        typer.Option(
+            "--episodes",
+            metavar="A:B",
+            help="Compare only these episodes (inclusive, from 1; A:, :B or A), e.g. a cut "
+            "against the same range of its parent.",
+        ),
+    ] = None,
 ) -> None:
     """Compare two runs message by message; exit 0 if identical, 1 if they differ.
 
@@ -27,12 +36,15 @@ def diff(
     Examples:
         edlc diff runs/a.mcap runs/b.mcap
         edlc diff runs/a.mcap runs/b.mcap --json | jq .first_difference
+        edlc diff runs/cat-25-27.mcap runs/cat.mcap --episodes 25:27
     """
     from edlc.replay.diff import diff_runs
+    from edlc.replay.playback import parse_episodes
 
+    selected = None if episodes is None else parse_episodes(episodes)
     for p in (a, b):
         check_run_file(p)
-    report = diff_runs(a, b)
+    report = diff_runs(a, b, episodes=selected)
     if as_json:
         typer.echo(json_text(report.to_dict(), sort_keys=True))
     elif report.identical:

@@ -200,7 +200,11 @@ def verify_run(path: str | Path) -> VerifyResult:
     registry = _artifact_registry(recorded)
     buffer = io.BytesIO()
     lineage = recorded.info.extra.get("fork")
-    if isinstance(lineage, dict):  # a fork: re-create it from the parent's config and its changes
+    if isinstance(recorded.info.extra.get("cut"), dict):  # a cut: from its own start snapshot
+        from edlc.experiment.cut import replay_cut
+
+        replay_cut(path, recorded, config, buffer, registry=registry)
+    elif isinstance(lineage, dict):  # a fork: re-create it from the parent's config and its changes
         from edlc.experiment.fork import ForkChanges, replay_forks
 
         try:

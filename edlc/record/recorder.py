@@ -213,6 +213,15 @@ class Recorder(TopicWriters, LearningWriters):
         self._sequence[channel_id] = 0
         return channel_id
 
+    def declare_channel(self, topic: str, message_class: Any) -> None:
+        """Register ``topic`` (and its schema) without writing a message on it.
+
+        A cut (:mod:`edlc.experiment.cut`) keeps every channel of its parent, also those with no
+        message in its range. A topic already registered is left as it is.
+        """
+        self._check_open()
+        self._channel(topic, message_class)
+
     def _emit(
         self, topic: str, message_class: Any, tick: int, data: bytes, episode: int | None = None
     ) -> None:

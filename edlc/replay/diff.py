@@ -5,7 +5,8 @@ times) and compared pairwise by log time and payload bytes; a topic differs from
 that is not equal, or where one side has no more messages, and also when its schema name differs.
 Metadata and attachments are not compared (they hold package versions, which may differ between
 two machines that record the same messages). Two runs are *identical* when every topic of either
-has the same messages on both sides.
+has the same messages on both sides. An episode range compares only the messages logged in those
+episodes (a cut against the same range of its parent).
 """
 
 from __future__ import annotations
@@ -131,12 +132,43 @@ def _dt(raw: RawRecording) -> int:
     return max(raw.dt_ns, 1)
 
 
-def diff_runs(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> DiffReport:
+def _ticks_per_episode(raw: RawRecording) -> int:
+    """The run's ticks per episode, from its ``edlc.run`` record."""
+    import json
+
+    for record in raw.metadata:
+        if record.name == "edlc.run":
+            try:
+                config = json.loads(record.metadata.get("config", "{}"))
+                return int(config["scenario"]["ticks"])
+            except (ValueError, KeyError, TypeError):
+                break
+    raise RecordError(f"{raw.path}: no edlc run configuration: an episode range needs one")
+
+
+def _in_episodes(raw: RawRecording, episodes: tuple[int | None, int | None]) -> None:
+    """Keep only the messages of episodes ``first..last`` (inclusive, from 1; None: open)."""
+    per = _ticks_per_episode(raw) * _dt(raw)
+    first, last = episodes
+    lo = 0 if first is None else (first - 1) * per
+    hi = None if last is None else last * per
+    raw.messages = [m for m in raw.messages if m.log_time >= lo and (hi is None or m.log_time < hi)]
+
+
+def diff_runs(
+    a: str | os.PathLike[str],
+    b: str | os.PathLike[str],
+    *,
+    episodes: tuple[int | None, int | None] | None = None,
+) -> DiffReport:
     """Compare the messages of two runs topic by topic.
 
     Args:
         a: The first run file.
         b: The second run file (crashed/truncated recordings are compared as far as readable).
+        episodes: Compare only the messages of these episodes (``(first, last)``, inclusive,
+            from 1, ``None`` for an open side), each run's by its own ticks per episode: e.g. a
+            cut (``edlc cut``) against the same range of its parent.
 
     Returns:
         The :class:`DiffReport` (``identical``, per-topic counts and first differing tick).
@@ -151,6 +183,9 @@ def diff_runs(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> DiffRepor
         if p.is_dir():
             raise RecordError(f"{p} is a directory, not a run file")
     ra, rb = scan(pa), scan(pb)
+    if episodes is not None:
+        for raw in (ra, rb):
+            _in_episodes(raw, episodes)
     ta, tb = _by_topic(ra), _by_topic(rb)
     sa, sb = _schemas(ra), _schemas(rb)
     report = DiffReport(pa, pb, complete_a=ra.complete, complete_b=rb.complete)

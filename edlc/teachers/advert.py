@@ -20,7 +20,6 @@ A student choosing among teachers weighs each by ``trust * expected_reward / exp
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -28,6 +27,13 @@ from typing import Any
 import numpy as np
 
 from edlc.teachers.plan import Plan
+from edlc.teachers.school_kernels import (
+    EARNINGS_RATE,
+    PRIOR_DELIVERIES,
+    advert_numbers,
+    advert_rate,
+    observe_earnings,
+)
 
 __all__ = [
     "EARNINGS_RATE",
@@ -38,12 +44,6 @@ __all__ = [
     "advertise",
     "round_trip_hops",
 ]
-
-EARNINGS_RATE = 0.05
-"""Rate of the running means of the damage and ticks per delivery a teacher's students report."""
-PRIOR_DELIVERIES = 5.0
-"""How many reported deliveries the prior (plan and exploration) is worth."""
-_MAX_EPSILON = 0.9
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,7 @@ class Advert:
     @property
     def rate(self) -> float:
         """Expected net reward per tick (at least 0)."""
-        if not (np.isfinite(self.expected_reward) and self.expected_reward > 0):
-            return 0.0
-        return self.expected_reward / max(self.expected_ticks, 1.0)
+        return float(advert_rate(self.expected_reward, self.expected_ticks))
 
 
 class Earnings:
@@ -78,14 +76,10 @@ class Earnings:
 
     def observe(self, damage: float, ticks: float) -> None:
         """One delivery: the student's movement cost and ticks since its previous delivery."""
-        if not (math.isfinite(damage) and math.isfinite(ticks)):
-            return
-        if self.count == 0:
-            self.damage, self.ticks = float(damage), float(ticks)
-        else:
-            self.damage += EARNINGS_RATE * (float(damage) - self.damage)
-            self.ticks += EARNINGS_RATE * (float(ticks) - self.ticks)
-        self.count += 1
+        count, self.damage, self.ticks = observe_earnings(
+            self.count, self.damage, self.ticks, float(damage), float(ticks)
+        )
+        self.count = int(count)
 
     def to_arrays(self, prefix: str = "earnings.") -> dict[str, Any]:
         """A flat snapshot (for teacher ``state_dict``)."""
@@ -125,7 +119,9 @@ def _hops(next_hop: np.ndarray, start: int, goal: int, n: int) -> float:
     return float(count)
 
 
-def advertise(plan: Plan, epsilon: float, hops: float, earnings: Earnings) -> Advert:
+def advertise(
+    plan: Plan, epsilon: float, hops: float, earnings: Earnings, promise: float = 1.0
+) -> Advert:
     """The advertisement of a teacher whose plan is ``plan`` (see the module docstring).
 
     Args:
@@ -133,17 +129,17 @@ def advertise(plan: Plan, epsilon: float, hops: float, earnings: Earnings) -> Ad
         epsilon: The exploration rate the teacher asks for now.
         hops: :func:`round_trip_hops` of the plan.
         earnings: What its students reported.
+        promise: The teacher's inflation of its promises (1: honest; see
+            :class:`~edlc.teachers.braggart.BraggartTeacher`).
+
+    The arithmetic is :func:`~edlc.teachers.school_kernels.advert_numbers`, the compiled
+    school's too.
     """
-    if not np.isfinite(plan.expected_damage):  # no site reachable in the model
-        return Advert(plan.expected_reward, plan.expected_damage, float("inf"))
-    gross = plan.expected_reward + plan.expected_damage
-    slow = 1.0 - min(max(float(epsilon), 0.0), _MAX_EPSILON)
-    damage, ticks = plan.expected_damage / slow, hops / slow
-    if earnings.count:
-        w = earnings.count / (earnings.count + PRIOR_DELIVERIES)
-        damage = (1 - w) * damage + w * earnings.damage
-        ticks = (1 - w) * ticks + w * earnings.ticks if np.isfinite(ticks) else earnings.ticks
-    return Advert(gross - damage, damage, ticks)
+    reward, damage, ticks = advert_numbers(
+        float(plan.expected_reward), float(plan.expected_damage), float(hops), float(epsilon),
+        float(promise), earnings.count, earnings.damage, earnings.ticks,
+    )  # fmt: skip
+    return Advert(float(reward), float(damage), float(ticks))
 
 
 class Advertiser:
@@ -154,8 +150,12 @@ class Advertiser:
         self._plan: Plan | None = None
         self._hops = float("inf")
 
-    def advert(self, plan: Plan, epsilon: float) -> Advert:
-        """The advertisement for ``plan`` at ``epsilon`` (see :func:`advertise`)."""
+    def hops(self, plan: Plan) -> float:
+        """:func:`round_trip_hops` of ``plan`` (computed once per plan)."""
         if plan is not self._plan:
             self._plan, self._hops = plan, round_trip_hops(plan)
-        return advertise(plan, epsilon, self._hops, self.earnings)
+        return self._hops
+
+    def advert(self, plan: Plan, epsilon: float, promise: float = 1.0) -> Advert:
+        """The advertisement for ``plan`` at ``epsilon`` (see :func:`advertise`)."""
+        return advertise(plan, epsilon, self.hops(plan), self.earnings, promise)

@@ -24,10 +24,21 @@ import numpy as np
 from edlc.errors import EdlcError
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples
-from edlc.teachers.advert import Advert
+from edlc.teachers.advert import Advert, Advertiser
 from edlc.teachers.plan import Plan
 
-__all__ = ["Teacher", "TeacherError", "TeacherSource", "UpdateStats", "scalar"]
+__all__ = [
+    "QUIET_FOREVER",
+    "SteadyTeacher",
+    "Teacher",
+    "TeacherError",
+    "TeacherSource",
+    "UpdateStats",
+    "scalar",
+]
+
+QUIET_FOREVER = 1 << 62
+""":meth:`SteadyTeacher.quiet_ticks` of a teacher that never plans within an episode."""
 
 
 class TeacherError(EdlcError):
@@ -150,4 +161,32 @@ class TeacherSource(Protocol):
 
     def load_teacher(self, spec: str) -> Teacher:
         """The teacher named by ``spec`` (``name@version`` or ``name@alias``)."""
+        ...
+
+
+@runtime_checkable
+class SteadyTeacher(Teacher, Protocol):
+    """A teacher the compiled school can run many ticks without calling (the built-in ones).
+
+    Between its plans such a teacher only collects samples (:meth:`Teacher.learn`, which the
+    compiled school defers to the end of the ticks it runs) and its students' earnings (kept in
+    its :attr:`advertiser`, which the compiled school reads and writes back), and advertises by
+    :func:`~edlc.teachers.advert.advertise` of :meth:`advert_inputs`.
+    """
+
+    @property
+    def advertiser(self) -> Advertiser:
+        """Its advertising (the students' earnings; the round trips of its plan)."""
+        ...
+
+    def quiet_ticks(self) -> int:
+        """How many of the next :meth:`Teacher.begin_tick` calls surely make no plan."""
+        ...
+
+    def skip_ticks(self, n: int) -> None:
+        """Count ``n`` ticks begun that made no plan, as ``n`` ``begin_tick`` calls would."""
+        ...
+
+    def advert_inputs(self) -> tuple[Plan, float, float]:
+        """``(plan, epsilon, promise)``: what :meth:`Teacher.advertise` is computed from."""
         ...

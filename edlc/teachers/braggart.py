@@ -13,7 +13,6 @@ from collections.abc import Mapping
 from typing import Any
 
 from edlc.sim.graph import NavGraph
-from edlc.teachers.advert import Advert
 from edlc.teachers.base import TeacherError, scalar
 from edlc.teachers.oracle import OracleTeacher
 from edlc.teachers.plan import Plan
@@ -44,14 +43,9 @@ class BraggartTeacher(OracleTeacher):
             expected_damage=honest.expected_damage / self.promise,
         )
 
-    def advertise(self) -> Advert:
-        """The honest advertisement, inflated by ``promise`` (reward up, damage down)."""
-        honest = self._advertiser.advert(self._honest_plan, 0.0)
-        return Advert(
-            honest.expected_reward * self.promise,
-            honest.expected_damage / self.promise,
-            honest.expected_ticks,
-        )
+    def advert_inputs(self) -> tuple[Plan, float, float]:
+        """The honest plan, exploration 0 and the promise factor (reward up, damage down)."""
+        return self._honest_plan, 0.0, self.promise
 
     def state_dict(self) -> dict[str, Any]:
         """Snapshot (the oracle's, marked as a braggart with its promise factor)."""

@@ -27,7 +27,7 @@ from edlc import portable_math
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples, SamplesError
 from edlc.teachers.advert import Advert, Advertiser
-from edlc.teachers.base import TeacherError, UpdateStats, scalar
+from edlc.teachers.base import QUIET_FOREVER, TeacherError, UpdateStats, scalar
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
 
 __all__ = [
@@ -472,9 +472,32 @@ class DPTeacher:
         self._plan = self._make_plan(self._plan.episode)
         return True
 
+    def quiet_ticks(self) -> int:
+        """How many of the next :meth:`begin_tick` calls surely make no plan (the compiled school).
+
+        A plan is due at the episode's ticks that are multiples of ``replan_every``.
+        """
+        every, tick = self.replan_every, self._episode_tick
+        if every is None:
+            return QUIET_FOREVER
+        return every if tick == 0 else -tick % every
+
+    def skip_ticks(self, n: int) -> None:
+        """Count ``n`` ticks begun that made no plan (instead of ``n`` :meth:`begin_tick` calls)."""
+        self._episode_tick += n
+
+    @property
+    def advertiser(self) -> Advertiser:
+        """The teacher's advertising: its students' earnings and its plan's round trips."""
+        return self._advertiser
+
+    def advert_inputs(self) -> tuple[Plan, float, float]:
+        """What :meth:`advertise` is made of: the plan, the exploration rate, the promise (1)."""
+        return self._plan, self._epsilon, 1.0
+
     def advertise(self) -> Advert:
         """What following this teacher is worth per delivery now (:mod:`edlc.teachers.advert`)."""
-        return self._advertiser.advert(self._plan, self._epsilon)
+        return self._advertiser.advert(*self.advert_inputs())
 
     def observe_delivery(self, damage: float, ticks: float) -> None:
         """A student who followed this teacher delivered (for :meth:`advertise`)."""

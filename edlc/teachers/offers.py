@@ -18,7 +18,8 @@ import numpy as np
 from edlc.sim.rescue.arrays import GROUPS
 from edlc.teachers.messages import MessageKind, MessageLog
 from edlc.teachers.plan_book import group_rows
-from edlc.teachers.school_kernels import choose_offers
+from edlc.teachers.school_kernels import choose_offers, take_as_sent
+from edlc.teachers.school_kernels import tally_offers as count_offers
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.teachers.advert import Advert
@@ -140,31 +141,19 @@ def offer_plans(
 
 def _take_as_sent(offers: Offers, visit: Visit, state: SchoolState, book: PlanBook) -> None:
     """:func:`offer_plans` over a perfect channel: the current slots taken as they are."""
-    n, arrays = offers.n, visit.arrays
-    robot, teacher = offers.robot[:n], offers.teacher[:n]
-    mask, accepted = offers.groups[:n], offers.accepted[:n]
-    slot = state.current[teacher]
-    n_targets = np.array([p.next_hop.shape[0] for p in book.plans], np.int64)[slot]
-    n_nodes = np.array([p.next_hop.shape[1] for p in book.plans], np.int64)[slot]
-    rows = np.zeros(n, np.int64)
-    for g in range(GROUPS):
-        asked = (mask >> g & 1).astype(bool)
-        rows += np.where(asked, 1 if g == 0 else n_targets - 1, 0)  # group_rows(g).size
-        take = asked & accepted
-        who = robot[take]
-        arrays.plan[who, g] = slot[take]
-        arrays.teacher[who, g] = teacher[take]
-        state.source[who, g] = slot[take]
-    offers.entries[:n] = rows * n_nodes
-    offers.corrupted[:n] = 0
-    offers.dropped[:n] = 0
+    arrays = visit.arrays
+    _, n_targets, n_nodes = book.tables.shape  # (every slot's table has the graph's shape)
+    take_as_sent(
+        offers.n, offers.robot, offers.teacher, offers.groups, offers.accepted, state.current,
+        n_targets, n_nodes, arrays.plan, arrays.teacher, state.source, offers.entries,
+    )  # fmt: skip
+    offers.corrupted[: offers.n] = 0
+    offers.dropped[: offers.n] = 0
 
 
 def tally_offers(offers: Offers, state: SchoolState) -> None:
     """Count the visit's offers and acceptances per teacher (the episode's tallies)."""
-    teacher = offers.teacher[: offers.n]
-    np.add.at(state.offered, teacher, 1)
-    np.add.at(state.accepted, teacher[offers.accepted[: offers.n]], 1)
+    count_offers(offers.n, offers.teacher, offers.accepted, state.offered, state.accepted)
 
 
 def log_visit(

@@ -17,7 +17,7 @@ import numpy as np
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples
 from edlc.teachers.advert import Advert, Advertiser
-from edlc.teachers.base import TeacherError, UpdateStats, scalar
+from edlc.teachers.base import QUIET_FOREVER, TeacherError, UpdateStats, scalar
 from edlc.teachers.dp import prediction_error
 from edlc.teachers.plan import DEFAULT_MOVE_NODE, Plan, compute_plan
 
@@ -127,9 +127,25 @@ class OracleTeacher:
         """Nothing to do: the plan changes only when :meth:`tell` is called."""
         return False
 
+    def quiet_ticks(self) -> int:
+        """How many of the next :meth:`begin_tick` calls surely make no plan: all of them."""
+        return QUIET_FOREVER
+
+    def skip_ticks(self, n: int) -> None:
+        """Count ``n`` ticks begun (nothing to count: the oracle plans only when told)."""
+
+    @property
+    def advertiser(self) -> Advertiser:
+        """The teacher's advertising: its students' earnings and its plan's round trips."""
+        return self._advertiser
+
+    def advert_inputs(self) -> tuple[Plan, float, float]:
+        """What :meth:`advertise` is made of: the plan, exploration 0, the promise (1)."""
+        return self._plan, 0.0, 1.0
+
     def advertise(self) -> Advert:
         """What following the oracle is worth per delivery (:mod:`edlc.teachers.advert`)."""
-        return self._advertiser.advert(self._plan, 0.0)
+        return self._advertiser.advert(*self.advert_inputs())
 
     def observe_delivery(self, damage: float, ticks: float) -> None:
         """A student who followed the oracle delivered (for :meth:`advertise`)."""

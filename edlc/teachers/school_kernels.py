@@ -26,7 +26,25 @@ import numpy as np
 from edlc import portable_math
 from edlc._jit import njit
 
-__all__ = ["choose_offers", "deliver", "exp", "log", "note_reports", "pick_teacher"]
+__all__ = [
+    "advert_numbers",
+    "choose_offers",
+    "deliver",
+    "exp",
+    "log",
+    "note_reports",
+    "observe_earnings",
+    "pick_teacher",
+    "take_as_sent",
+    "tally_offers",
+]
+
+EARNINGS_RATE = 0.05
+"""Rate of the running means of the damage and ticks per delivery a teacher's students report."""
+PRIOR_DELIVERIES = 5.0
+"""How many reported deliveries the prior (plan and exploration) is worth."""
+MAX_EPSILON = 0.9
+"""The exploration rate an advertisement counts at most."""
 
 _INV_LN2 = portable_math._INV_LN2
 _LN2_HI = portable_math._LN2_HI
@@ -299,3 +317,90 @@ def deliver(  # noqa: D417 - arguments described in groups
         delivered[r] = 0.0
         damage[r] = 0.0
     return n
+
+
+@njit(inline="always")
+def observe_earnings(count, mean_damage, mean_ticks, damage, ticks):
+    """One delivery reported to a teacher: its running means ``(count, damage, ticks)`` after it.
+
+    The first report sets the means; later ones move them by :data:`EARNINGS_RATE`. A report
+    with a non-finite damage or tick count is ignored.
+    """
+    if not (math.isfinite(damage) and math.isfinite(ticks)):
+        return count, mean_damage, mean_ticks
+    if count == 0:
+        return 1, float(damage), float(ticks)
+    mean_damage += EARNINGS_RATE * (float(damage) - mean_damage)
+    mean_ticks += EARNINGS_RATE * (float(ticks) - mean_ticks)
+    return count + 1, mean_damage, mean_ticks
+
+
+@njit(inline="always")
+def advert_numbers(plan_reward, plan_damage, hops, epsilon, promise, count, mean_damage,
+                   mean_ticks):  # fmt: skip
+    """A teacher's advertisement ``(expected_reward, expected_damage, expected_ticks)``.
+
+    From its plan's promises (``plan_reward``, ``plan_damage``, ``hops`` of its round trips), the
+    exploration rate it asks for, what its students reported (``count`` deliveries and the running
+    means) and its ``promise`` factor (1: honest; a braggart's inflates the reward and deflates
+    the damage). ``docs/teachers.md`` (advertisements) states the rule.
+    """
+    if not math.isfinite(plan_damage):  # no site reachable in the model
+        return plan_reward * promise, plan_damage / promise, math.inf
+    gross = plan_reward + plan_damage
+    e = 0.0 if epsilon < 0.0 else epsilon  # max(epsilon, 0.0), as Python's max picks
+    slow = 1.0 - (MAX_EPSILON if e > MAX_EPSILON else e)  # min(e, MAX_EPSILON)
+    damage, ticks = plan_damage / slow, hops / slow
+    if count:
+        w = count / (count + PRIOR_DELIVERIES)
+        damage = (1 - w) * damage + w * mean_damage
+        ticks = (1 - w) * ticks + w * mean_ticks if math.isfinite(ticks) else mean_ticks
+    return (gross - damage) * promise, damage / promise, ticks
+
+
+@njit(inline="always")
+def advert_rate(expected_reward, expected_ticks):
+    """The reward per tick an advertisement promises (0 unless its reward is finite and > 0)."""
+    if not (math.isfinite(expected_reward) and expected_reward > 0):
+        return 0.0
+    return expected_reward / (1.0 if expected_ticks < 1.0 else expected_ticks)  # max(ticks, 1)
+
+
+@njit
+def take_as_sent(  # noqa: D417 - arguments described in groups
+    n, robot, teacher, groups, accepted, current, n_targets, n_nodes, plan, follows, source,
+    entries,
+):  # fmt: skip
+    """The accepted offers over a perfect channel: each student takes the teacher's current slot.
+
+    Args:
+        n: The number of offers; ``robot``, ``teacher``, ``groups`` (bit mask of the groups asked
+            for) and ``accepted`` are their columns.
+        current: int32 ``(T,)`` each teacher's current plan slot.
+        n_targets, n_nodes: The plans' table shape (all slots share it).
+        plan, follows, source: int32 ``(N, GROUPS)`` the students' slots, the teachers they
+            follow and where each copy came from (updated where accepted).
+        entries: Output: the table entries each offer carried (its groups' rows times nodes).
+    """
+    for j in range(n):
+        r, t, mask = robot[j], teacher[j], groups[j]
+        slot = current[t]
+        rows = 0
+        for g in range(plan.shape[1]):
+            if not mask >> g & 1:
+                continue
+            rows += 1 if g == 0 else n_targets - 1
+            if accepted[j]:
+                plan[r, g] = slot
+                follows[r, g] = t
+                source[r, g] = slot
+        entries[j] = rows * n_nodes
+
+
+@njit
+def tally_offers(n, teacher, accepted, offered, taken):
+    """Count ``n`` offers and their acceptances per teacher (``offered``, ``taken``: updated)."""
+    for j in range(n):
+        offered[teacher[j]] += 1
+        if accepted[j]:
+            taken[teacher[j]] += 1

@@ -40,14 +40,18 @@ def _content(rrd: Path, tmp: Path) -> tuple[str, list[str]]:
     assert len(recording) == 1 and len(blueprint) == 1
     rows = re.sub(r"\b(row|chunk|rec)_[0-9A-Fa-f]+", "", recording[0])
     # the views: class and display name of each ViewBlueprint row
-    views = sorted(re.findall(r"┆ \[(2D|TimeSeries|TextLog)\]\s*┆ \[([^\]]*)\]", blueprint[0]))
+    views = sorted(
+        re.findall(r"┆ \[(2D|TimeSeries|TextLog|Graph)\]\s*┆ \[([^\]]*)\]", blueprint[0])
+    )
     return rows, views
 
 
 @pytest.mark.parametrize("args", [["-s", "small", "--episodes", "3"],
                                   ["-s", "paper-catastrophic", "--episodes", "3", "--robots", "4",
                                    "--nodes", "30", "--ticks", "25", "-t", "oracle,dp",
-                                   "--set", "damage.0.after_episode=1"]])  # fmt: skip
+                                   "--set", "damage.0.after_episode=1"],
+                                  ["-s", "small", "--episodes", "2", "--robots", "4", "--ticks",
+                                   "15", "--engine", "batched", "--trace-xbt"]])  # fmt: skip
 def test_the_live_stream_equals_the_export(tmp_path: Path, args: list[str]) -> None:
     run, live, export = tmp_path / "run.mcap", tmp_path / "live.rrd", tmp_path / "export.rrd"
     r = runner.invoke(app, ["simulate", *args, "-q", "-o", str(run), "--rerun-save", str(live)])
@@ -59,6 +63,8 @@ def test_the_live_stream_equals_the_export(tmp_path: Path, args: list[str]) -> N
     export_rows, export_views = _content(export, tmp_path)
     assert live_rows == export_rows
     assert live_views == export_views and len(live_views) >= 3  # the world view, plots, logs
+    assert ("Graph", "XBT design (xbt/tree)") in live_views  # the tree panel
+    assert "/xbt/tree/swarm0" in live_rows
 
 
 def test_spawning_a_viewer_without_a_display_is_one_line(tmp_path: Path, monkeypatch) -> None:

@@ -539,11 +539,11 @@ def log_run(
         rec.log("world", rr.AnnotationContext(infos), static=True)
         if live is not None:
             live.started = True
+    _tree(log, run, robot, live)  # first: a live run sends its static tree with the first piece
     nodes, radius = _graph(log, run, carry_graph and live is None, live)
     _robots(log, run, nodes, radius)
     _episodes(log, run, names)
     _messages(log, run)
     _texts(log, run)
     _trace(log, run)
-    _tree(log, run, robot, live)
     return log.rows

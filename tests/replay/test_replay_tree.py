@@ -289,3 +289,33 @@ def test_layout_is_a_tidy_tree() -> None:
     bare = layout_ids(layout.ids)
     assert bare.parents == layout.parents and np.array_equal(bare.positions, xy)
     assert re.fullmatch(r"last", bare.labels[-1])
+
+
+def test_the_tree_panel_in_a_headless_screenshot(traced: Path, tmp_path: Path) -> None:
+    import sys
+
+    from PIL import Image
+
+    icds = (
+        [
+            p
+            for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d")
+            for p in Path(d).glob("*.json")
+        ]
+        if sys.platform.startswith("linux")
+        else [None]
+    )
+    if not icds:
+        pytest.skip("no Vulkan driver (e.g. apt-get install mesa-vulkan-drivers)")
+    png = tmp_path / "view.png"
+    r = runner.invoke(app, ["replay", str(traced), "--screenshot", str(png)])
+    if r.exit_code != 0 and re.search(r"adapter|vulkan|wgpu", r.stderr, re.IGNORECASE):
+        pytest.skip(f"no graphics adapter for the headless viewer: {r.stderr.strip()}")
+    assert r.exit_code == 0, r.output
+    with Image.open(png) as img:
+        pixels = np.asarray(img.convert("RGB"), dtype=np.int64)
+    panel = pixels[60:860, 540:1190]  # the middle column of the default layout: the tree
+    r, g, b = panel[..., 0], panel[..., 1], panel[..., 2]
+    greenish = (g > r + 40) & (g > b + 40)  # succeeded, (44, 160, 44), anti-aliased text
+    reddish = (r > g + 60) & (r > b + 60)  # failed, (214, 39, 40)
+    assert greenish.sum() > 50 and reddish.sum() > 50

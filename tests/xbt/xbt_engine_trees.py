@@ -79,12 +79,14 @@ def engine_trees(
         if kind in COMPOSITES:
             kids = tuple(node(depth + 1) for _ in range(draw(st.sampled_from([0, 1, 2, 2, 3, 3]))))
             if kind == "sequence":
-                return Sequence(kids, name=name())
+                return Sequence(kids, memory=draw(st.booleans()), name=name())
             if kind == "choice":
-                return Choice(kids, name=name())
+                return Choice(kids, memory=draw(st.booleans()), name=name())
             if kind == "plan":
                 return Plan(kids, name=name())
-            return Parallel(kids, draw(st.sampled_from(["all", "any"])), name=name())
+            policy = draw(st.sampled_from(["all", "any", "success_on_one"]))
+            sync = draw(st.booleans()) if policy == "all" else True
+            return Parallel(kids, policy, synchronise=sync, name=name())
         child = node(depth + 1)
         if kind == "negate":
             return Negate(child, name=name())

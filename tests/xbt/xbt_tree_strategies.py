@@ -46,10 +46,16 @@ leaves = st.one_of(
 def _extend(children: st.SearchStrategy[Node]) -> st.SearchStrategy[Node]:
     many = st.lists(children, min_size=1, max_size=4).map(tuple)
     return st.one_of(
-        st.builds(Sequence, nodes=many, name=opt_name),
-        st.builds(Choice, nodes=many, name=opt_name),
+        st.builds(Sequence, nodes=many, memory=st.booleans(), name=opt_name),
+        st.builds(Choice, nodes=many, memory=st.booleans(), name=opt_name),
         st.builds(Plan, nodes=many, name=opt_name),
-        st.builds(Parallel, nodes=many, policy=st.sampled_from(["all", "any"]), name=opt_name),
+        st.builds(
+            Parallel,
+            nodes=many,
+            policy=st.sampled_from(["all", "any", "success_on_one"]),
+            name=opt_name,
+        ),
+        st.builds(Parallel, nodes=many, policy=st.just("all"), synchronise=st.just(False)),
         st.builds(Negate, child=children, name=opt_name),
         st.builds(SuppressFailure, child=children, name=opt_name),
         st.builds(When, condition=leaf_names, child=children, name=opt_name),

@@ -7,6 +7,13 @@ Long format: one row per robot per tick for ``edlc.SwarmState``, per event for
 ``edlc.RewardEvents``, per message for ``edlc.TeacherMessages``, per edge for graphs and teacher
 models, per visit for ``edlc.XbtTrace``, per point for ``foxglove.PointCloud``.
 
+A topic read by :func:`~edlc.record.read_run` comes as a
+:class:`~edlc.record._columns.MessageBatch` (its payloads in one buffer): the messages of an own
+schema are then parsed all at once by a compiled decoder (:mod:`edlc.record._bulk`) into
+:class:`~edlc.record._columns.Columns`, which the same table builders take in place of parsed
+messages, for the same frames. Whatever the decoder does not read exactly as protobuf does (a
+damaged payload, an unusual encoding) is parsed message by message, as before.
+
 Recorded values are not trusted, and they are checked here, once, for every reader: a channel
 whose messages cannot be what its topic and schema require (:func:`unfit_channel`: a known schema
 under another message encoding than ``protobuf``, a standard edlc topic with another schema) has
@@ -19,6 +26,7 @@ from __future__ import annotations
 import re
 from collections import Counter
 from collections.abc import Callable, Sequence
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -28,6 +36,7 @@ from mcap.records import Message, Schema
 from mcap_protobuf.decoder import DecoderFactory
 
 from edlc.record import schemas as S
+from edlc.record._columns import Columns, MessageBatch
 from edlc.record.errors import InvalidRecordError
 
 __all__ = [
@@ -55,11 +64,19 @@ def _categorical(codes: np.ndarray, names: Sequence[str]) -> pd.Categorical:
     return pd.Categorical.from_codes(codes, categories=list(names))
 
 
-def _scalars(parsed: Sequence[Any], name: str, dtype: Any) -> np.ndarray:
+Parsed = Sequence[Any] | Columns
+"""The messages of a topic: parsed protobuf messages, or a batch's columns."""
+
+
+def _scalars(parsed: Parsed, name: str, dtype: Any) -> np.ndarray:
+    if isinstance(parsed, Columns):
+        return parsed.scalars(name, dtype)
     return np.fromiter((getattr(p, name) for p in parsed), dtype=dtype, count=len(parsed))
 
 
-def _strings(parsed: Sequence[Any], name: str) -> np.ndarray:
+def _strings(parsed: Parsed, name: str) -> np.ndarray:
+    if isinstance(parsed, Columns):
+        return parsed.strings(name)
     return np.array([getattr(p, name) for p in parsed], dtype=object)
 
 
@@ -70,32 +87,43 @@ def _frame(cols: dict[str, Any]) -> pd.DataFrame:
         if isinstance(values, np.ndarray) and values.dtype == object:
             values = pd.array(values, dtype="str")
         out[name] = values
-    return pd.DataFrame(out)
+    return pd.DataFrame(out, copy=False)  # the arrays are new: no copy into blocks
 
 
-def _arrays(parsed: Sequence[Any], name: str, dtype: Any) -> np.ndarray:
+def _arrays(parsed: Parsed, name: str, dtype: Any) -> np.ndarray:
+    if isinstance(parsed, Columns):
+        return parsed.arrays(name, dtype)
     if not parsed:
         return np.zeros(0, dtype=dtype)
     return np.concatenate([np.array(getattr(p, name), dtype=dtype) for p in parsed])
 
 
-def _lengths(parsed: Sequence[Any], name: str) -> np.ndarray:
+def _lengths(parsed: Parsed, name: str) -> np.ndarray:
+    if isinstance(parsed, Columns):
+        return parsed.lengths(name)
     return np.fromiter((len(getattr(p, name)) for p in parsed), dtype=np.int64, count=len(parsed))
 
 
 def _index_within(lengths: np.ndarray) -> np.ndarray:
     """0..len-1 for every message, concatenated (the robot / element index)."""
     total = int(lengths.sum())
+    if len(lengths) and (lengths == lengths[0]).all():  # every message as long: a tiling
+        return np.tile(np.arange(lengths[0], dtype=np.int32), len(lengths))
     starts = np.cumsum(lengths) - lengths
     within: np.ndarray = np.arange(total, dtype=np.int64) - np.repeat(starts, lengths)
     return within.astype(np.int32)
 
 
-def _optional_arrays(parsed: Sequence[Any], name: str, lengths: np.ndarray) -> np.ndarray | None:
+def _optional_arrays(parsed: Parsed, name: str, lengths: np.ndarray) -> np.ndarray | None:
     """An optional per-robot float array; messages that lack it give NaN."""
     have = _lengths(parsed, name)
     if not have.any():
         return None
+    if isinstance(parsed, Columns):
+        out = np.full(int(lengths.sum()), np.nan)
+        ok = have == lengths
+        out[np.repeat(ok, lengths)] = parsed.arrays(name, np.float64)[np.repeat(ok, have)]
+        return out
     parts = [
         np.array(getattr(p, name), dtype=np.float64) if h == n else np.full(n, np.nan)
         for p, h, n in zip(parsed, have, lengths, strict=True)
@@ -103,7 +131,7 @@ def _optional_arrays(parsed: Sequence[Any], name: str, lengths: np.ndarray) -> n
     return np.concatenate(parts)
 
 
-def _swarm_state(parsed: Sequence[Any]) -> Tables:
+def _swarm_state(parsed: Parsed) -> Tables:
     n = _lengths(parsed, "node")
     cols: dict[str, Any] = {
         "tick": np.repeat(_scalars(parsed, "tick", np.int64), n),
@@ -124,7 +152,7 @@ def _swarm_state(parsed: Sequence[Any]) -> Tables:
     return {DEFAULT_TABLE: _frame(cols)}
 
 
-def _rewards(parsed: Sequence[Any]) -> Tables:
+def _rewards(parsed: Parsed) -> Tables:
     n = _lengths(parsed, "robot")
     return {
         DEFAULT_TABLE: _frame(
@@ -140,7 +168,7 @@ def _rewards(parsed: Sequence[Any]) -> Tables:
     }
 
 
-def _sample_batches(parsed: Sequence[Any]) -> Tables:
+def _sample_batches(parsed: Parsed) -> Tables:
     n = _lengths(parsed, "src")
     return {
         DEFAULT_TABLE: _frame(
@@ -160,9 +188,13 @@ def _sample_batches(parsed: Sequence[Any]) -> Tables:
     }
 
 
-def _teacher_messages(parsed: Sequence[Any]) -> Tables:
+def _teacher_messages(parsed: Parsed) -> Tables:
     n = _lengths(parsed, "messages")
-    items = [m for p in parsed for m in p.messages]
+    items = (
+        parsed.items("messages")
+        if isinstance(parsed, Columns)
+        else [m for p in parsed for m in p.messages]
+    )
     return {
         DEFAULT_TABLE: _frame(
             {
@@ -185,7 +217,7 @@ def _teacher_messages(parsed: Sequence[Any]) -> Tables:
     }
 
 
-def _edges(parsed: Sequence[Any], head: dict[str, Any]) -> pd.DataFrame:
+def _edges(parsed: Parsed, head: dict[str, Any]) -> pd.DataFrame:
     n = _lengths(parsed, "edge_src")
     cols = {k: np.repeat(v, n) for k, v in head.items()}
     cols["edge_src"] = _arrays(parsed, "edge_src", np.int32)
@@ -194,7 +226,7 @@ def _edges(parsed: Sequence[Any], head: dict[str, Any]) -> pd.DataFrame:
     return _frame(cols)
 
 
-def _graph(parsed: Sequence[Any]) -> Tables:
+def _graph(parsed: Parsed) -> Tables:
     head = {
         "tick": _scalars(parsed, "tick", np.int64),
         "episode": _scalars(parsed, "episode", np.int32),
@@ -205,9 +237,10 @@ def _graph(parsed: Sequence[Any]) -> Tables:
     home = np.repeat(_scalars(parsed, "home", np.int32), n)
     victim = np.zeros(len(node), dtype=bool)
     starts = np.cumsum(n) - n
-    for p, s, k in zip(parsed, starts, n, strict=True):  # per snapshot, not per node
-        sites = np.array(p.victim_sites, dtype=np.int64)
-        victim[s + sites[(sites >= 0) & (sites < k)]] = True
+    sites = _arrays(parsed, "victim_sites", np.int64)
+    of = np.repeat(np.arange(len(n)), _lengths(parsed, "victim_sites"))  # snapshot of each site
+    inside = (sites >= 0) & (sites < n[of])
+    victim[starts[of][inside] + sites[inside]] = True
     nodes = _frame(
         {
             **{k: np.repeat(v, n) for k, v in head.items()},
@@ -222,7 +255,7 @@ def _graph(parsed: Sequence[Any]) -> Tables:
     return {DEFAULT_TABLE: edges, "edges": edges, "nodes": nodes}
 
 
-def _teacher_model(parsed: Sequence[Any]) -> Tables:
+def _teacher_model(parsed: Parsed) -> Tables:
     head = {
         "tick": _scalars(parsed, "tick", np.int64),
         "episode": _scalars(parsed, "episode", np.int32),
@@ -234,13 +267,20 @@ def _teacher_model(parsed: Sequence[Any]) -> Tables:
     return {DEFAULT_TABLE: _edges(parsed, head)}
 
 
-def _xbt_trace(parsed: Sequence[Any]) -> Tables:
+def _xbt_trace(parsed: Parsed) -> Tables:
     n = _lengths(parsed, "node")
     table: dict[str, int] = {}
     codes = []
-    for p in parsed:  # per message: map its node-id table to one global table
-        local = np.array([table.setdefault(s, len(table)) for s in p.node_ids], dtype=np.int64)
-        idx = np.array(p.node, dtype=np.int64)
+    if isinstance(parsed, Columns):
+        flat, counts = parsed.strings("node_ids"), parsed.lengths("node_ids")
+        cuts = np.cumsum(counts).tolist()
+        id_tables = [flat[a:b] for a, b in zip([0, *cuts[:-1]], cuts, strict=True)]
+        visits = np.split(parsed.arrays("node", np.int64), np.cumsum(n)[:-1])
+    else:
+        id_tables = [p.node_ids for p in parsed]
+        visits = [np.array(p.node, dtype=np.int64) for p in parsed]
+    for ids, idx in zip(id_tables, visits, strict=True):  # per message: one global table
+        local = np.array([table.setdefault(s, len(table)) for s in ids], dtype=np.int64)
         if len(local) == 0:
             codes.append(np.full(len(idx), -1, dtype=np.int64))
             continue
@@ -264,22 +304,21 @@ def _xbt_trace(parsed: Sequence[Any]) -> Tables:
     }
 
 
-def _one_row_per_message(parsed: Sequence[Any], message_class: Any) -> Tables:
+def _one_row_per_message(parsed: Parsed, message_class: Any) -> Tables:
     cols: dict[str, Any] = {}
     for f in message_class.DESCRIPTOR.fields:
-        values = [getattr(p, f.name) for p in parsed]
         if f.type == f.TYPE_STRING:
-            cols[f.name] = np.array(values, dtype=object)
+            cols[f.name] = _strings(parsed, f.name)
         elif f.type == f.TYPE_BYTES:
-            cols[f.name] = pd.array(values, dtype=object)
+            cols[f.name] = pd.array(_strings(parsed, f.name), dtype=object)
         elif f.type in (f.TYPE_DOUBLE, f.TYPE_FLOAT):
-            cols[f.name] = np.array(values, dtype=np.float64)
+            cols[f.name] = _scalars(parsed, f.name, np.float64)
         elif f.type == f.TYPE_BOOL:
-            cols[f.name] = np.array(values, dtype=np.bool_)
+            cols[f.name] = _scalars(parsed, f.name, np.bool_)
         elif f.type in (f.TYPE_UINT64, f.TYPE_INT64, f.TYPE_FIXED64, f.TYPE_SFIXED64):
-            cols[f.name] = np.array(values, dtype=np.int64)
+            cols[f.name] = _scalars(parsed, f.name, np.int64)
         else:
-            cols[f.name] = np.array(values, dtype=np.int32)
+            cols[f.name] = _scalars(parsed, f.name, np.int32)
     return {DEFAULT_TABLE: _frame(cols)}
 
 
@@ -326,6 +365,45 @@ _POINT_REQUIRED = frozenset(("x", "y"))
 """The point fields every reader of positions indexes: a layout without them does not decode."""
 
 
+class _Layout:
+    """The layout fields of a point cloud (what :func:`point_dtype` reads), from columns."""
+
+    def __init__(self, stride: int, names: Any, offsets: Any, types: Any) -> None:
+        self.point_stride = stride
+        self.fields = [
+            SimpleNamespace(name=n, offset=o, type=t)
+            for n, o, t in zip(names, offsets, types, strict=True)
+        ]
+
+
+def _batch_point_cloud(cols: Columns, ticks: np.ndarray) -> Tables:
+    """:func:`_point_cloud` of columns when every message has one layout; else raises."""
+    n = len(cols)
+    strides = cols.scalars("point_stride", np.int64)
+    items = cols.items("fields")
+    k = cols.lengths("fields")
+    names = items.strings("name")
+    offsets = items.scalars("offset", np.int64)
+    types = items.scalars("type", np.int64)
+    if n == 0 or not (k == k[0]).all() or not (strides == strides[0]).all():
+        raise ValueError("several point layouts")
+    shape = (n, int(k[0]))
+    grids = [names.reshape(shape), offsets.reshape(shape), types.reshape(shape)]
+    if not all((g == g[:1]).all() for g in grids):
+        raise ValueError("several point layouts")
+    dt = point_dtype(_Layout(int(strides[0]), names[: k[0]], offsets[: k[0]], types[: k[0]]))
+    if dt is None or not set(dt.names or ()) >= _POINT_REQUIRED:
+        raise ValueError("a bad point layout")
+    spans = cols.fields["data"].values.copy()
+    spans[:, 1] -= (spans[:, 1] - spans[:, 0]) % dt.itemsize  # whole points only
+    points = np.frombuffer(cols.gather(spans), dtype=dt)
+    per = (spans[:, 1] - spans[:, 0]) // dt.itemsize
+    out: dict[str, Any] = {"tick": np.repeat(ticks, per), "robot": _index_within(per)}
+    for name in dt.names or ():
+        out[name] = points[name].astype(np.float64)
+    return {DEFAULT_TABLE: _frame(out)}
+
+
 def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     blocks = []
     bad = []
@@ -353,7 +431,7 @@ def _point_cloud(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     return {DEFAULT_TABLE: _frame(cols)}
 
 
-def _log(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
+def _log(parsed: Parsed, ticks: np.ndarray) -> Tables:
     return {
         DEFAULT_TABLE: _frame(
             {
@@ -366,7 +444,7 @@ def _log(parsed: Sequence[Any], ticks: np.ndarray) -> Tables:
     }
 
 
-_OWN: dict[str, Callable[[Sequence[Any]], Tables]] = {
+_OWN: dict[str, Callable[[Parsed], Tables]] = {
     "edlc.SwarmState": _swarm_state,
     "edlc.RewardEvents": _rewards,
     "edlc.TeacherMessages": _teacher_messages,
@@ -377,7 +455,7 @@ _OWN: dict[str, Callable[[Sequence[Any]], Tables]] = {
     "edlc.WorldEvent": lambda p: _one_row_per_message(p, S.WorldEvent),
     "edlc.EpisodeSummary": lambda p: _one_row_per_message(p, S.EpisodeSummary),
 }
-_FOXGLOVE: dict[str, tuple[Any, Callable[[Sequence[Any], np.ndarray], Tables]]] = {
+_FOXGLOVE: dict[str, tuple[Any, Callable[[Any, np.ndarray], Tables]]] = {
     "foxglove.PointCloud": (S.PointCloud, _point_cloud),
     "foxglove.Log": (S.Log, _log),
 }
@@ -541,6 +619,26 @@ def _tables(
     return {DEFAULT_TABLE: _frame({"tick": ticks, "data": list(parsed)})}
 
 
+_BATCH_FOXGLOVE = {"foxglove.PointCloud": _batch_point_cloud, "foxglove.Log": _log}
+
+
+def _batch_tables(name: str, batch: MessageBatch, dt_ns: int) -> Tables | None:
+    """The tables of a batch of a known schema by the compiled decoder; ``None``: not so."""
+    from edlc.record import _bulk  # numba: only when a topic is decoded
+
+    cls = S.OWN_SCHEMAS.get(name) or _FOXGLOVE[name][0]
+    try:
+        columns = _bulk.decode_columns(batch, cls.DESCRIPTOR)
+        if columns is None:
+            return None
+        if name in _OWN:
+            return _OWN[name](columns)
+        ticks = batch.log_time.astype(np.int64) // dt_ns
+        return _BATCH_FOXGLOVE[name](columns, ticks)
+    except Exception:  # a value that does not fit its column: parse message by message
+        return None
+
+
 def decode_tables(
     schema: Schema | None,
     encoding: str,
@@ -570,6 +668,11 @@ def decode_tables(
         InvalidRecordError: The schema is damaged.
     """
     name = schema.name if schema is not None else ""
+    fit = unfit_channel(topic, schema, encoding) is None
+    if fit and isinstance(messages, MessageBatch) and encoding == PROTOBUF and name in _KNOWN:
+        fast = _batch_tables(name, messages, dt_ns)
+        if fast is not None:
+            return fast, 0
     parsed, kept, skipped = parse_messages(schema, encoding, messages, topic)
     if unfit_channel(topic, schema, encoding) is not None:
         need = topic_schema(topic) if topic is not None else None

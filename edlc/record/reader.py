@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ import pandas as pd
 from mcap.records import Message, Metadata
 
 from edlc.record import schemas as S
+from edlc.record._columns import MessageBatch
 from edlc.record.decode import DEFAULT_TABLE, decode_tables, parse_messages, unfit_channel
 from edlc.record.errors import (
     IncompleteRecordingWarning,
@@ -163,16 +164,25 @@ class Run:
         }
         self._schemas = raw.schemas
         self._channels = {c.topic: c for c in raw.channels.values()}
-        by_channel: dict[int, list[Message]] = {}
+        batches = raw.batches
+        if batches is None:  # read message by message (streamed): the same, as batches
+            by_channel: dict[int, list[Message]] = {}
+            for m in raw.messages:
+                by_channel.setdefault(m.channel_id, []).append(m)
+            batches = {c: MessageBatch.from_messages(c, ms) for c, ms in by_channel.items()}
         late = 0
-        for m in raw.messages:
-            if not 0 <= m.log_time < _MAX_LOG_TIME:  # a damaged time: no tick to file it under
-                late += 1
-                continue
-            by_channel.setdefault(m.channel_id, []).append(m)
-        if late:
-            raw.messages = [m for m in raw.messages if 0 <= m.log_time < _MAX_LOG_TIME]
-        self._messages = {raw.channels[cid].topic: msgs for cid, msgs in by_channel.items()}
+        kept: dict[int, MessageBatch] = {}
+        for cid, batch in batches.items():
+            fit = batch.log_time < _MAX_LOG_TIME  # a damaged time: no tick to file it under
+            if not fit.all():
+                late += len(batch) - int(fit.sum())
+                batch = batch.take(fit)
+            if len(batch):
+                kept[cid] = batch
+        count = sum(len(b) for b in kept.values())
+        self._messages: dict[str, Sequence[Message]] = {
+            raw.channels[cid].topic: batch for cid, batch in kept.items()
+        }
         self.topics: dict[str, TopicInfo] = {}
         for topic, channel in sorted(self._channels.items()):
             schema = self._schemas.get(channel.schema_id)
@@ -183,9 +193,9 @@ class Run:
                 len(self._messages.get(topic, ())),
             )
         times = (
-            np.unique(np.fromiter((m.log_time for m in raw.messages), np.int64, len(raw.messages)))
-            if raw.messages
-            else np.zeros(0)
+            np.unique(np.concatenate([b.log_time for b in kept.values()]).astype(np.int64))
+            if kept
+            else np.zeros(0, dtype=np.int64)
         )
         self._ticks = np.unique(times // self.info.dt_ns).astype(np.int64)
         self._tables: dict[str, dict[str, pd.DataFrame]] = {}
@@ -198,7 +208,7 @@ class Run:
             )
             self.warnings.append(
                 f"{raw.path} is incomplete (no valid summary; {raw.error or 'not closed'}): "
-                f"read by streaming, {len(raw.messages)} messages recovered; {lost}"
+                f"read by streaming, {count} messages recovered; {lost}"
             )
         elif raw.summary_error is not None:
             self.warnings.append(
@@ -436,7 +446,7 @@ def read_run(
         if value is not None and value < 0:
             raise InvalidRecordError(f"{name} must be a tick >= 0, got {value}")
     wanted = None if topics is None else set(topics)
-    raw = scan(Path(path), wanted, start, end)
+    raw = scan(Path(path), wanted, start, end, bulk=True)
     run = Run(raw, start, end)
     if warn and (not run.complete or run.damaged):
         for text in run.warnings:

@@ -8,6 +8,12 @@ file yields exactly the records that were completely written (every chunk up to 
 and then stops. A chunk that repeats an earlier one byte for byte (a copied record) is read once.
 Nothing here raises on a damaged file except :class:`NotMcapError` for a file that does not start
 like an MCAP file.
+
+With ``bulk=True`` (what :func:`~edlc.record.read_run` asks for), a complete file's chunks are
+walked by a compiled kernel (:func:`edlc.record._bulk.chunk_messages`) and the messages come out
+per channel as :class:`~edlc.record._columns.MessageBatch` arrays instead of one Python object
+each. A chunk the kernel leaves alone (one holding schema or channel records, or anything not
+well formed) is read by mcap as before, with the same checks and the same errors.
 """
 
 from __future__ import annotations
@@ -21,6 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
+import lz4.frame  # type: ignore[import-untyped]
+import numpy as np
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
 from mcap.reader import SeekingReader, breakup_chunk
@@ -41,6 +50,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader
 
+from edlc.record._columns import MessageBatch
 from edlc.record.errors import NotMcapError
 
 __all__ = ["MAGIC", "RUN_METADATA", "RawRecording", "has_footer", "scan"]
@@ -98,6 +108,8 @@ class RawRecording:
             byte for byte (a copied record: its messages are read once).
         summary_error: Why the file's summary could not be used although it has a footer
             (``None``: it was used, or the file has none); the file was then streamed.
+        batches: With ``scan(..., bulk=True)`` on a file read through its summary: the messages
+            per channel id (``messages`` is then empty); ``None`` otherwise.
     """
 
     path: Path
@@ -120,6 +132,7 @@ class RawRecording:
     stray_messages: int = 0
     duplicate_chunks: list[int] = field(default_factory=list)
     summary_error: str | None = None
+    batches: dict[int, MessageBatch] | None = None
 
 
 def _chunk_key(chunk: Chunk) -> tuple[int, int, int, int, str, int, int]:
@@ -175,7 +188,12 @@ def has_footer(path: str | os.PathLike[str]) -> bool:
 
 
 def _seeking(
-    raw: RawRecording, f: BinaryIO, topics: set[str] | None, start: int | None, end: int | None
+    raw: RawRecording,
+    f: BinaryIO,
+    topics: set[str] | None,
+    start: int | None,
+    end: int | None,
+    bulk: bool = False,
 ) -> bool:
     """Read a complete file through its summary; False if the summary is absent or unusable."""
     try:
@@ -200,6 +218,7 @@ def _seeking(
             if topics is None
             else [c.topic for c in raw.channels.values() if c.topic in topics]
         )
+        raw.batches = {} if bulk else None
         if empty or (wanted is not None and not wanted):
             raw.messages = []
         else:
@@ -208,7 +227,7 @@ def _seeking(
                 if wanted is None
                 else {c.id for c in raw.channels.values() if c.topic in wanted}
             )
-            raw.messages = _chunk_messages(raw, f, summary.chunk_indexes, ids, start, end)
+            raw.messages = _chunk_messages(raw, f, summary.chunk_indexes, ids, start, end, bulk)
     except Exception as exc:  # a damaged summary: fall back to the streaming read
         raw.summary_error = f"{type(exc).__name__}: {exc}"
         return False
@@ -244,13 +263,17 @@ def _chunk_messages(
     channel_ids: set[int] | None,
     start: int | None,
     end: int | None,
+    bulk: bool = False,
 ) -> list[Message]:
     """The messages of the chunks that may hold wanted ones, in file order, CRCs checked.
 
     A chunk that fails its CRC, does not decompress or does not parse is skipped and noted in
-    ``raw.damaged_chunks``: its messages are lost, the other chunks are read.
+    ``raw.damaged_chunks``: its messages are lost, the other chunks are read. With ``bulk``
+    the messages go to ``raw.batches`` (per channel) and the list returned is empty.
     """
     out: list[Message] = []
+    parts: dict[int, list[MessageBatch]] = {}
+    fast = _BulkChunks(raw, channel_ids, start, end) if bulk else None
     seen: set[tuple[int, int, int, int, str, int, int]] = set()
     for index in sorted(indexes, key=lambda i: i.chunk_start_offset):
         if start is not None and index.message_end_time < start:
@@ -262,7 +285,8 @@ def _chunk_messages(
         try:
             f.seek(index.chunk_start_offset + 1 + 8)
             chunk = Chunk.read(ReadDataStream(f))
-            records = list(breakup_chunk(chunk, validate_crc=True))
+            batches = None if fast is None else fast.read(chunk)
+            records = list(breakup_chunk(chunk, validate_crc=True)) if batches is None else []
         except Exception as exc:  # CRC mismatch, bad compression, cut records: skip the chunk
             raw.damaged_chunks.append((index.chunk_start_offset, f"{type(exc).__name__}: {exc}"))
             continue
@@ -271,6 +295,13 @@ def _chunk_messages(
             raw.duplicate_chunks.append(index.chunk_start_offset)
             continue
         seen.add(key)
+        if batches is not None:
+            found, stray = batches
+            raw.stray_messages += stray
+            for channel, batch in found.items():
+                parts.setdefault(channel, []).append(batch)
+            continue
+        mine: list[Message] = out if fast is None else []
         for record in records:
             if not isinstance(record, Message):
                 continue
@@ -282,8 +313,55 @@ def _chunk_messages(
             if (start is None or record.log_time >= start) and (
                 end is None or record.log_time < end
             ):
-                out.append(record)
+                mine.append(record)
+        if fast is not None and mine:  # a chunk mcap read: its messages as batches too
+            by_channel: dict[int, list[Message]] = {}
+            for record in mine:
+                by_channel.setdefault(record.channel_id, []).append(record)
+            for channel, messages in by_channel.items():
+                parts.setdefault(channel, []).append(MessageBatch.from_messages(channel, messages))
+    if fast is not None:
+        raw.batches = {c: MessageBatch.concat(c, p) for c, p in sorted(parts.items())}
     return out
+
+
+_MAX_U64 = 2**64 - 1
+
+
+class _BulkChunks:
+    """Reads chunks with :func:`edlc.record._bulk.chunk_messages` (a compiled walk)."""
+
+    def __init__(
+        self, raw: RawRecording, ids: set[int] | None, start: int | None, end: int | None
+    ) -> None:
+        from edlc.record import _bulk  # numba: only for a bulk read
+
+        self._chunk_messages = _bulk.chunk_messages
+        self.known = np.zeros(1 << 16, dtype=np.bool_)
+        self.known[[c for c in raw.channels if 0 <= c < 1 << 16]] = True
+        self.want = self.known.copy()
+        if ids is not None:
+            self.want[:] = False
+            self.want[[c for c in ids if 0 <= c < 1 << 16]] = True
+        self.lo = min(max(start or 0, 0), _MAX_U64)
+        self.hi = None if end is None or end > _MAX_U64 else max(end, 0)
+
+    def read(self, chunk: Chunk) -> tuple[dict[int, MessageBatch], int] | None:
+        """The chunk's wanted messages and its strays; ``None``: leave it to mcap."""
+        try:
+            if chunk.compression == "zstd":
+                data: bytes = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+            elif chunk.compression == "lz4":
+                data = lz4.frame.decompress(chunk.data)
+            elif chunk.compression == "":
+                data = chunk.data
+            else:
+                return None
+            if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+                return None
+            return self._chunk_messages(data, self.want, self.known, self.lo, self.hi)
+        except Exception:  # mcap reads it again and names what is wrong
+            return None
 
 
 def _unchunked(raw: RawRecording, records: Iterable[McapRecord]) -> Iterator[McapRecord]:
@@ -371,6 +449,8 @@ def scan(
     topics: set[str] | None = None,
     start: int | None = None,
     end: int | None = None,
+    *,
+    bulk: bool = False,
 ) -> RawRecording:
     """Read every readable record of an MCAP file.
 
@@ -379,6 +459,8 @@ def scan(
         topics: Only messages of these topics (``None``: all).
         start: Only messages of ticks ``>= start`` (``log_time >= start * dt_ns``).
         end: Only messages of ticks ``< end``.
+        bulk: Read a complete file's messages into ``batches`` per channel (compiled, see the
+            module) rather than ``messages``.
 
     Returns:
         The records; ``complete`` tells whether the file was closed properly.
@@ -394,7 +476,7 @@ def scan(
         size = os.fstat(f.fileno()).st_size
         _check_magic(p, f, size)
         raw = RawRecording(path=p, size=size)
-        if _has_footer(f, size) and _seeking(raw, f, topics, start, end):
+        if _has_footer(f, size) and _seeking(raw, f, topics, start, end, bulk):
             return raw
         raw = RawRecording(path=p, size=size, summary_error=raw.summary_error)
         _streaming(raw, f, topics, start, end)

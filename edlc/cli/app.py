@@ -29,6 +29,7 @@ from edlc.cli import (
     scenario,
     simulate,
     sweep,
+    track,
     xbt,
 )
 from edlc.cli.common import set_debug
@@ -64,6 +65,7 @@ COMMANDS = (
     registry,
     cycle,
     sweep,
+    track,
     xbt,
     fixtures,
 )

@@ -22,6 +22,7 @@ from edlc.cli.options import (
     Gate,
     load_cli_scenario,
 )
+from edlc.cli.track import TrackOpt, track_at_end
 
 __all__ = ["register"]
 
@@ -56,6 +57,7 @@ def cycle_command(
     json_out: Annotated[
         bool, typer.Option("--json", help="Print the ledger as JSON.", rich_help_panel=OUTPUT)
     ] = False,
+    track: TrackOpt = False,
 ) -> None:
     """Run the EDLC cycle and print its ledger.
 
@@ -93,6 +95,8 @@ def cycle_command(
         out_dir=out,
         progress=progress,
     )
+    if track:  # the ledger's runs; a warning at worst
+        track_at_end([out / "ledger.json"])
     if json_out:
         typer.echo(json_text([asdict(e) for e in ledger], default=str))
         return

@@ -26,6 +26,7 @@ from edlc.cli.options import (
     World,
     load_cli_scenario,
 )
+from edlc.cli.track import TrackOpt, track_at_end
 
 __all__ = ["register"]
 
@@ -222,6 +223,7 @@ def simulate(
     json_out: Annotated[
         bool, typer.Option("--json", help="Print the summary as JSON.", rich_help_panel=OUTPUT)
     ] = False,
+    track: TrackOpt = False,
 ) -> None:
     """Run a scenario with a swarm and its teachers, and record every tick to MCAP.
 
@@ -253,6 +255,7 @@ def simulate(
                 "--rerun": rerun,
                 "--rerun-connect": rerun_connect is not None,
                 "--rerun-save": rerun_save is not None,
+                "--track": track,
             }
         )
     from edlc.experiment import RunConfig, run
@@ -330,6 +333,8 @@ def simulate(
     finally:
         if live is not None:
             live.close()
+    if track and result.path is not None:  # a warning at worst: the run is recorded
+        track_at_end([result.path])
     if json_out:
         typer.echo(
             json_text(

@@ -11,6 +11,7 @@ import typer
 
 from edlc.cli.common import cli_errors, json_text, print_err
 from edlc.cli.options import SETS, parse_sets
+from edlc.cli.track import TrackOpt, track_at_end
 
 __all__ = ["register", "sweep"]
 
@@ -205,6 +206,7 @@ def sweep(
     sets: SETS = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no table.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    track: TrackOpt = False,
 ) -> None:
     """Run the points of a sweep spec that are not recorded yet, and aggregate the results.
 
@@ -244,6 +246,13 @@ def sweep(
     finally:
         bar.stop()
     _report(result, quiet, as_json)
+    if track:  # every recorded point (run now or before); a warning at worst
+        recorded = [
+            result.sweep.output / f"{name}.mcap"
+            for name, outcome in result.outcomes.items()
+            if outcome.status in ("ok", "skipped")
+        ]
+        track_at_end([p for p in recorded if p.exists()])
     counts = result.counts()
     if result.interrupted:
         print_err(

@@ -209,13 +209,12 @@ def test_a_run_without_trace_has_the_tree_uncoloured(tmp_path: Path) -> None:
     r = runner.invoke(app, ["replay", str(run), "--rrd", str(tmp_path / "x.rrd"), "--robot", "0"])
     assert r.exit_code == 1
     assert r.stderr.splitlines() == [
-        "error: --robot 0: the run has no /xbt/trace "
-        "(record one with edlc simulate --trace-xbt --engine batched)"
+        "error: --robot 0: the run has no /xbt/trace (record one with edlc simulate --trace-xbt)"
     ]
     assert not (tmp_path / "x.rrd").exists()
 
 
-def test_two_swarms_side_by_side(tmp_path: Path) -> None:
+def test_two_swarms_one_below_the_other(tmp_path: Path) -> None:
     run = _simulate(tmp_path / "two.mcap", "--robots", "3", "--episodes", "1", "--ticks", "4",
                     "-t", "oracle,dp", "--engine", "batched", "--trace-xbt")  # fmt: skip
     rrd = _export(run, tmp_path / "two.rrd")
@@ -223,8 +222,8 @@ def test_two_swarms_side_by_side(tmp_path: Path) -> None:
     s0, r0 = _entity(rrd, "/xbt/tree/swarm0")
     s1, r1 = _entity(rrd, "/xbt/tree/swarm1")
     assert s0["GraphNodes:node_ids"] == s1["GraphNodes:node_ids"]
-    assert min(x for x, _ in s1["GraphNodes:positions"]) > max(
-        x for x, _ in s0["GraphNodes:positions"]
+    assert min(y for _, y in s1["GraphNodes:positions"]) > max(
+        y for _, y in s0["GraphNodes:positions"]
     )
     assert r0[0]["GraphNodes:labels"][0].startswith("swarm 0: choice rescue-robot\n")
     assert r1[0]["GraphNodes:labels"][0].startswith("swarm 1: choice rescue-robot\n")

@@ -22,6 +22,8 @@ timelines ``tick`` (sequence) and ``sim_time`` (duration ``tick * dt``). Entity 
   corrupted or dropped) and ``messages/count/<kind>`` (Scalars per tick).
 - ``events`` (TextLog of ``/world/events``) and ``log`` (TextLog of ``/log``).
 - ``xbt/visits/<node id>`` and ``xbt/status/<status>`` (Scalars per traced tick).
+- ``xbt/tree/swarm<k>`` (static GraphNodes + GraphEdges: the design as a tree; with a trace,
+  colours and labels per traced tick): see :mod:`edlc.replay.rerun.tree`.
 
 The activity and episode series also get a static ``SeriesLines`` (line colour and name; an
 episode series has the colour of its teacher's robots).

@@ -19,7 +19,7 @@ from edlc.record import schemas as S
 from edlc.record.reader import Run, read_run
 from edlc.replay.playback import ACTIVITY_NAMES
 from edlc.replay.rerun.tree import (
-    DX,
+    DY,
     TREE_ENTITY,
     TreeLayout,
     design_layout,
@@ -452,7 +452,7 @@ def _tree(log: _Logger, run: Run, robot: int | None, live: LiveState | None) -> 
         n = len(layout.ids)
         for k, swarm in enumerate(swarms):
             entity = f"{TREE_ENTITY}/swarm{swarm}"
-            shift = np.array([k * (layout.width + 2 * DX), 0.0])
+            shift = np.array([0.0, k * (layout.height + 3 * DY)])  # the next swarm's below
             # traced: the labels and colours are logged per tick (a static one would hide them);
             # untraced: static labels, no colours
             labels = None if traced else _swarm_labels(layout.labels, swarm, len(swarms))

@@ -2,10 +2,10 @@
 
 One ``GraphNodes`` node per tree node (node id = the tree's node id path, e.g.
 ``rescue-robot/explore/move``) and one directed ``GraphEdges`` edge per parent -> child, at
-``xbt/tree/swarm<k>`` for each swarm (their trees side by side). The positions are computed here
-(:func:`layout_tree`, a tidy tree: the root on the left, depth to the right, the leaves one row
-each in depth-first order, a parent in the middle of its first and last child), so the viewer's
-force layout has nothing to do.
+``xbt/tree/swarm<k>`` for each swarm (their trees one below the other). The positions are
+computed here (:func:`layout_tree`, a tidy tree: the root on the left, depth to the right, the
+leaves one row each in depth-first order, a parent in the middle of its first and last child),
+so the viewer's force layout has nothing to do.
 
 The design comes from the run's ``xbt/design.json`` attachment (else the ``design`` of the run
 config); a run whose design cannot be read is drawn from the node ids of its trace.
@@ -106,9 +106,9 @@ class TreeLayout:
         return [(self.ids[p], self.ids[i]) for i, p in enumerate(self.parents) if p >= 0]
 
     @property
-    def width(self) -> float:
-        """The extent of the positions in x."""
-        return float(np.ptp(self.positions[:, 0])) if len(self.ids) else 0.0
+    def height(self) -> float:
+        """The extent of the positions in y."""
+        return float(np.ptp(self.positions[:, 1])) if len(self.ids) else 0.0
 
 
 def _node_label(node: Any) -> str:
@@ -232,7 +232,7 @@ def robot_problem(run: Run, robot: int) -> str | None:
     if trace is None:
         return (
             f"--robot {robot}: the run has no /xbt/trace "
-            "(record one with edlc simulate --trace-xbt --engine batched)"
+            "(record one with edlc simulate --trace-xbt)"
         )
     sizes = trace.groupby("swarm")["agent"].max()
     n = int(sizes.max()) + 1

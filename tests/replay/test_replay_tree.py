@@ -318,3 +318,50 @@ def test_the_tree_panel_in_a_headless_screenshot(traced: Path, tmp_path: Path) -
     greenish = (g > r + 40) & (g > b + 40)  # succeeded, (44, 160, 44), anti-aliased text
     reddish = (r > g + 60) & (r > b + 60)  # failed, (214, 39, 40)
     assert greenish.sum() > 50 and reddish.sum() > 50
+
+
+def test_the_tree_panel_in_the_live_view(tmp_path: Path) -> None:
+    """``simulate --rerun-connect`` into a headless viewer, then a screenshot of its window."""
+    import os
+    import subprocess
+    import time
+
+    from PIL import Image
+    from rerun.experimental import ViewerClient
+
+    from edlc.replay.rerun.export import _free_port, _viewer_binary
+
+    if not any(Path("/usr/share/vulkan/icd.d").glob("*.json")):
+        pytest.skip("no Vulkan driver (e.g. apt-get install mesa-vulkan-drivers)")
+    port = _free_port()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    cmd = [str(_viewer_binary()), "--headless", "--hide-welcome-screen", "--port", str(port),
+           "--window-size", "1600x900"]  # fmt: skip
+    viewer = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              env={**os.environ, "RUST_LOG": "error"})  # fmt: skip
+    try:
+        client, deadline = None, time.monotonic() + 60
+        while client is None:
+            try:
+                client = ViewerClient.connect(url)
+                client.get_state()
+            except Exception:
+                client = None
+                if time.monotonic() > deadline or viewer.poll() is not None:
+                    pytest.skip("the headless Rerun viewer did not start")
+                time.sleep(0.2)
+        r = runner.invoke(app, ["simulate", "-s", "small", "--robots", "6", "--episodes", "1",
+                                "--ticks", "30", "--trace-xbt", "-q", "-o",
+                                str(tmp_path / "live.mcap"), "--rerun-connect", url])  # fmt: skip
+        assert r.exit_code == 0, r.output
+        client.set_time("tick", sequence=20, play_state="paused")
+        time.sleep(6)  # the views load; the start-up notifications fade
+        client.save_screenshot(str(tmp_path / "live.png"))
+    finally:
+        viewer.terminate()
+        viewer.wait(timeout=10)
+    with Image.open(tmp_path / "live.png") as img:
+        panel = np.asarray(img.convert("RGB"), dtype=np.int64)[60:700, 540:1190]
+    r_, g, b = panel[..., 0], panel[..., 1], panel[..., 2]
+    assert ((g > r_ + 40) & (g > b + 40)).sum() > 50  # succeeded
+    assert ((r_ > g + 60) & (r_ > b + 60)).sum() > 50  # failed

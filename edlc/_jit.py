@@ -38,7 +38,7 @@ import time
 from collections.abc import Callable
 from typing import Any, Literal, TypeVar, overload
 
-from edlc import __version__
+from edlc._version import version
 
 __all__ = ["JIT", "JIT_UNAVAILABLE", "announce_compile", "njit", "set_compile_notice"]
 
@@ -126,7 +126,7 @@ def _tree_digest(path: str) -> bytes:
 @functools.cache
 def _package_digest(roots: tuple[str, ...]) -> str:
     """The digest naming the cache folder of kernels whose package lives in ``roots``."""
-    h = hashlib.sha256(f"edlc-jit 1\0{__version__}\0{numba.__version__}\0".encode())
+    h = hashlib.sha256(f"edlc-jit 1\0{version()}\0{numba.__version__}\0".encode())
     for root in (*roots, *(() if _EDLC_ROOT in roots else (_EDLC_ROOT,))):
         h.update(_tree_digest(root))
     return h.hexdigest()

@@ -65,6 +65,14 @@ class RunConfig:
         trace_xbt: Record every node visit on ``/xbt/trace``.
         engine: ``auto``, ``compiled``, ``batched`` or ``reference`` (identical results; see
             :func:`~edlc.sim.rescue.compiled.rescue_engine`).
+
+    Example:
+        >>> import edlc
+        >>> config = edlc.RunConfig(edlc.load_scenario("small"), teachers=("oracle", "dp"))
+        >>> config.teachers
+        ('oracle', 'dp')
+        >>> edlc.simulate(config, out="runs/two.mcap").path  # doctest: +SKIP
+        PosixPath('runs/two.mcap')
     """
 
     scenario: Scenario

@@ -441,6 +441,11 @@ def read_run(
         NotMcapError: The file is not an MCAP file.
         InvalidRecordError: ``start`` or ``end`` is negative.
         OSError: The file cannot be read.
+
+    Example:
+        >>> import edlc
+        >>> run = edlc.read_run("runs/small-dp-s0.mcap")  # doctest: +SKIP
+        >>> run.frame("/episodes")[["episode", "teacher", "reward"]]  # doctest: +SKIP
     """
     for name, value in (("start", start), ("end", end)):
         if value is not None and value < 0:

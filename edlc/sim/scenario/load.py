@@ -36,6 +36,12 @@ def load_scenario(
 
     Raises:
         ScenarioError: Unknown preset, unreadable or invalid file, or an invalid value.
+
+    Example:
+        >>> import edlc
+        >>> sc = edlc.load_scenario("paper-catastrophic", {"episodes": 30, "robots": 20})
+        >>> sc.robots, sc.damage[0].after_episode
+        (20, 25)
     """
     data, source = resolve(name_or_path)
     overrides = dict(overrides or {})

@@ -241,7 +241,16 @@ class TeacherMapParams(_Model):
 
 
 class Scenario(_Model):
-    """All parameters of a run (defaults: the static scenario of the paper)."""
+    """All parameters of a run (defaults: the static scenario of the paper).
+
+    Validated and frozen; ``to_toml()`` gives the file ``edlc simulate -s FILE`` runs.
+
+    Example:
+        >>> import edlc
+        >>> sc = edlc.Scenario(name="mine", robots=10, episodes=5)
+        >>> sc.with_overrides({"ticks": 100}).total_ticks
+        500
+    """
 
     name: str = Field(min_length=1)
     description: str = ""

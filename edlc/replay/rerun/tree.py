@@ -263,12 +263,20 @@ class TreeTicks:
     rewards: np.ndarray
 
 
+def _lookup(col: pd.Series, table: dict[str, int], default: int) -> np.ndarray:
+    """``table[str(value)]`` (else ``default``) per value; per category for a categorical."""
+    if isinstance(col.dtype, pd.CategoricalDtype):
+        values = [table.get(str(c), default) for c in col.cat.categories] + [default]
+        return np.array(values, np.int64)[col.cat.codes.to_numpy()]  # code -1 (missing): last
+    return np.array([table.get(str(v), default) for v in col], np.int64)
+
+
 def _status_codes(col: pd.Series) -> np.ndarray:
     """Status codes of a trace's status column (category names or codes)."""
     if pd.api.types.is_numeric_dtype(col.dtype):
         return col.to_numpy(np.int64)
     names = {s.name.lower(): int(s) for s in S.XbtStatus}
-    return np.array([names[str(v).lower()] for v in col], np.int64)
+    return _lookup(col, names, int(S.XbtStatus.INACTIVE))  # the decoder's lower-case names
 
 
 def tree_ticks(
@@ -280,7 +288,7 @@ def tree_ticks(
     if robot is not None:
         d = d[d["agent"] == robot]
     index = {node_id: i for i, node_id in enumerate(layout.ids)}
-    node = np.array([index.get(str(v), -1) for v in d["node"]], np.int64)
+    node = _lookup(d["node"], index, -1)
     frame = pd.DataFrame(
         {
             "tick": d["tick"].to_numpy(np.int64),

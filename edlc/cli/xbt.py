@@ -1,7 +1,8 @@
 """``edlc xbt``: look at and validate Extended Behaviour Tree files.
 
 ``show`` renders a tree file (no world needed); ``check`` validates its structure and, with
-``--world``, every leaf name against that world's registry; ``leaves`` lists a world's leaf names.
+``--world``, every leaf name against that world's registry; ``leaves`` lists a world's leaf names;
+``import`` converts a BehaviorTree.CPP (Groot2) XML tree into an XBT file.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ XBT_HELP = (
     "  [cyan]edlc xbt show rescue[/cyan]   the tree, one node per line\n\n"
     "  [cyan]edlc xbt show rescue -f dot | dot -Tsvg > rescue.svg[/cyan]\n\n"
     "  [cyan]edlc xbt check my-tree.toml --world graph[/cyan]   structure + leaf names\n\n"
-    "  [cyan]edlc xbt leaves --world graph[/cyan]   the leaf names a world provides"
+    "  [cyan]edlc xbt leaves --world graph[/cyan]   the leaf names a world provides\n\n"
+    "  [cyan]edlc xbt import tree.xml -o tree.toml[/cyan]   a BT.CPP / Groot2 XML tree"
 )
 
 xbt_app = typer.Typer(
@@ -158,6 +160,69 @@ def leaves(world: WorldOpt = None) -> None:
     width = max((len(spec.name) for spec in specs), default=0)
     for spec in specs:
         typer.echo(f"{spec.kind:<9} {spec.name:<{width}}  {spec.doc}".rstrip())
+
+
+@xbt_app.command("import")
+@cli_errors
+def import_xml(
+    file: Annotated[
+        Path,
+        typer.Argument(help="BT.CPP (v4) XML file, as Groot2 saves it.", dir_okay=False),
+    ],
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "--output",
+            "-o",
+            help="Write the XBT tree here (.json or .toml); default: JSON on stdout.",
+            dir_okay=False,
+        ),
+    ] = None,
+    tick_ms: Annotated[
+        float | None,
+        typer.Option(
+            "--tick-ms",
+            help="Length of one tick in milliseconds: converts Timeout msec into ticks.",
+            show_default=False,
+        ),
+    ] = None,
+    main: Annotated[
+        str | None,
+        typer.Option(
+            "--main",
+            help="ID of the BehaviorTree to convert (default: main_tree_to_execute, else the "
+            "only one).",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """Convert a BehaviorTree.CPP XML tree into an XBT tree file.
+
+    Maps Sequence, SequenceWithMemory, ReactiveSequence, Fallback, ReactiveFallback, Parallel,
+    Inverter, ForceSuccess, ForceFailure, Repeat, RetryUntilSuccessful, Timeout, SubTree (same
+    file) and leaves (Action, Condition, custom tags); anything else is one [red]error:[/red] line
+    naming the element and its line (exit 1). Mappings that are close rather than exact print a
+    [yellow]note:[/yellow] line each (docs/xbt-semantics.md lists the differences).
+
+    [bold]Examples[/bold]
+
+      [cyan]edlc xbt import examples/rescue.xml -o rescue-bt.json[/cyan]
+
+      [cyan]edlc simulate --design rescue-bt.json --ticks 200[/cyan]
+    """
+    from edlc.xbt.io import dump, format_of
+    from edlc.xbt.io.btcpp import load_btcpp
+
+    fmt = format_of(output) if output is not None else "json"
+    imported = load_btcpp(file, tick_ms=tick_ms, main=main)
+    for note in imported.notes:
+        print_err(f"note: {file}: {note}")
+    text = dump(imported.tree, fmt)
+    if output is None:
+        typer.echo(text, nl=False)
+        return
+    output.write_text(text, encoding="utf-8")
+    typer.echo(f"ok: {file} -> {output}")
 
 
 def register(app: typer.Typer) -> None:

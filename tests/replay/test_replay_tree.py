@@ -290,6 +290,17 @@ def test_layout_is_a_tidy_tree() -> None:
     assert re.fullmatch(r"last", bare.labels[-1])
 
 
+def test_labels_of_the_other_composites() -> None:
+    from edlc.xbt.nodes import Action, Parallel, Sequence
+
+    kids = (Action("a"), Action("b"))
+    reactive = Sequence(kids, memory=False, name="guarded")
+    assert layout_tree(reactive).labels[0] == "sequence guarded: no memory"
+    loose = Parallel(kids, policy="all", synchronise=False)
+    assert layout_tree(loose).labels[0] == "parallel: all, not synchronised"
+    assert layout_tree(Parallel(kids, policy="any")).labels[0] == "parallel: any"
+
+
 def test_the_tree_panel_in_a_headless_screenshot(traced: Path, tmp_path: Path) -> None:
     import sys
 

@@ -112,7 +112,10 @@ class TreeLayout:
 
 
 def _node_label(node: Any) -> str:
-    """``kind name: leaf`` (the parts a node has: a leaf, a guard's condition, a policy)."""
+    """``kind name: detail``: a leaf, a guard's condition, a policy, ``no memory``, ...
+
+    ``no memory`` / ``not synchronised`` mark the non-default sequences, choices and parallels.
+    """
     kind = str(getattr(node, "kind", type(node).__name__.lower()))
     parts = [kind]
     name = getattr(node, "name", None)
@@ -125,6 +128,8 @@ def _node_label(node: Any) -> str:
     ]
     if getattr(node, "memory", None) is False:
         extra.append("no memory")
+    if getattr(node, "synchronise", None) is False:
+        extra.append("not synchronised")
     text = " ".join(parts)
     return f"{text}: {', '.join(extra)}" if extra else text
 

@@ -9,8 +9,9 @@ A node is an object with ``"type"`` (the node class's ``kind``: ``action``, ``co
 ``sequence``, ``choice``, ``parallel``, ``external_choice``, ``q_choice``, ``plan``, ``negate``,
 ``when``, ``until``, ``suppress_failure``, ``repeat``, ``retry``, ``timeout``), an optional
 ``"name"`` (it replaces the child index in node ids) and its fields: ``children`` (composites),
-``child`` (decorators, external choices), ``leaf``, ``condition``, ``policy``, ``times``, ``ticks``,
-``generate``, ``key``, ``epsilon``, ``alpha``, ``initial``. See ``datasets/xbt/README.md``.
+``child`` (decorators, external choices), ``leaf``, ``condition``, ``memory``, ``policy``,
+``synchronise``, ``times``, ``ticks``, ``generate``, ``key``, ``epsilon``, ``alpha``, ``initial``.
+See ``datasets/xbt/README.md``. BehaviorTree.CPP XML is imported by :mod:`edlc.xbt.io.btcpp`.
 
 Example:
     >>> from edlc.xbt.io import dump, loads

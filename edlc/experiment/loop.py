@@ -17,6 +17,7 @@ import numpy as np
 from edlc.experiment.config import EpisodeResult, RunConfig, RunResult
 from edlc.experiment.parts import Step, Swarm, build_parts
 from edlc.experiment.recording import RunRecorder
+from edlc.experiment.segments import TickSegments, segments_for
 from edlc.experiment.tally import tally_tick
 from edlc.sim.rescue.arrays import group_of
 from edlc.teachers.base import TeacherSource
@@ -79,6 +80,10 @@ class Simulation:
         self.worlds = [swarm.world for swarm in self.swarms]
         self.tick = 0
         self.episodes: list[EpisodeResult] = []
+        self.segments = True
+        """Play unrecorded runs in compiled segments where they can (:mod:`~edlc.experiment.
+        segments`); ``False``: always tick by tick (the same results)."""
+        self._segment_parts: list[TickSegments] | None = None
 
     def teacher_versions(self) -> dict[str, str]:
         """Teacher name -> version (``builtin`` for teachers not from the registry)."""
@@ -144,14 +149,32 @@ class Simulation:
                 swarm.reset_episode()
             if rec is not None:
                 rec.teacher_models(first, episode)
-            for tick in range(first, first + sc.ticks):
-                self.tick = tick
-                if at_tick is not None and tick != first:
-                    at_tick(tick)
-                for swarm in self.swarms:
-                    self._tick(swarm, tick, episode, rec)
+            segments = self._segments(rec, at_tick)
+            if segments is not None:  # the common path: many ticks a call, no Python between
+                for part in segments:
+                    tick = first
+                    while tick < first + sc.ticks:
+                        tick = part.play(tick, first + sc.ticks)
+                self.tick = first + sc.ticks - 1
+            else:
+                for tick in range(first, first + sc.ticks):
+                    self.tick = tick
+                    if at_tick is not None and tick != first:
+                        at_tick(tick)
+                    for swarm in self.swarms:
+                        self._tick(swarm, tick, episode, rec)
             self._end_episode(episode, first + sc.ticks - 1, rec, progress)
         self.tick = self.config.scenario.total_ticks
+
+    def _segments(
+        self, rec: RunRecorder | None, at_tick: Callable[[int], None] | None
+    ) -> list[TickSegments] | None:
+        """The swarms' compiled segments, when this run can play in them (else tick by tick)."""
+        if rec is not None or at_tick is not None or not self.segments:
+            return None
+        if self._segment_parts is None:
+            self._segment_parts = segments_for(self.swarms) or []
+        return self._segment_parts or None
 
     def _tick(self, swarm: Swarm, tick: int, episode: int, rec: RunRecorder | None) -> None:
         step = _step(swarm, tick)

@@ -152,6 +152,7 @@ def test_a_whole_oracle_run_never_triggers_the_guard(world: str) -> None:
         checked["moves"] += int((ctx.arrays.recent >= 0).sum())
 
     sim.worlds[0].after_tick = check
+    sim.segments = False  # (a hook between ticks: the run plays tick by tick)
     sim.play(None, None)
     assert checked["ticks"] == sc.episodes * sc.ticks and checked["moves"] > 0
 

@@ -35,6 +35,7 @@ def play_watching(cfg: RunConfig):
         seen.append(arrays.teacher.copy())
 
     school.visit = watched  # the real visit, observed
+    sim.segments = False  # (a hook in every visit: the run plays tick by tick)
     sim.play(None, None)
     return sim, np.stack(seen)  # (visits, robots, groups)
 

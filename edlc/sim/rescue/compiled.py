@@ -41,6 +41,7 @@ from edlc.xbt.io import loads
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.graph import NavGraph
     from edlc.sim.rescue.leaves import RescueSwarm
+    from edlc.sim.rescue.structs import Events, Scratch
     from edlc.xbt.leaves import LeafRegistry
     from edlc.xbt.nodes import Node
 
@@ -120,6 +121,16 @@ class CompiledRescue:
         self._scratch = scratch_for(self.n_agents, degree + 1, status=self._status)
         self._events = events_for(self.n_agents * self._per_robot)
         self._buffers = (tuple(self._events), tuple(self._scratch))  # as the kernel takes them
+
+    def buffers(self, graph: NavGraph) -> tuple[Events, Scratch, int]:
+        """The kernel's event and scratch buffers for ``graph``, and the most events per robot.
+
+        For a caller that runs the tick kernel itself (the whole-tick kernel of
+        :mod:`edlc.experiment.tick_kernel`).
+        """
+        if graph is not self._graph:
+            self._fit(graph)
+        return self._events, self._scratch, self._per_robot
 
     def tick(self, ctx: RescueSwarm, agents: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
         """Tick every robot once: ``(status int8[N], reward float64[N])`` (arrays reused)."""

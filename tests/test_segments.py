@@ -1,0 +1,133 @@
+"""Compiled segments (many ticks a call) against the tick-by-tick loop: the same run, bit for bit.
+
+An unrecorded graph-world run on the compiled engine plays its ticks in segments
+(:mod:`edlc.experiment.segments`). Here the same configs are played both ways and compared on
+everything the run keeps: the episode results and a full snapshot of the simulation afterwards
+(the robots' arrays and sample buffers, the school's state and plan book, every teacher's model,
+pending samples, earnings and epsilon, and every random generator's state).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from edlc._jit import JIT
+from edlc.experiment import RunConfig
+from edlc.experiment.loop import Simulation
+from edlc.experiment.segments import why_not_segments
+from edlc.experiment.snapshot import capture_npz
+from edlc.sim.scenario import load_scenario
+
+pytestmark = pytest.mark.skipif(not JIT, reason="segments run on the compiled kernels")
+
+
+def _played(config: RunConfig, segments: bool) -> Simulation:
+    sim = Simulation(config)
+    sim.segments = segments
+    sim.play(None, None)
+    return sim
+
+
+def assert_same_run(config: RunConfig) -> Simulation:
+    """Play ``config`` tick by tick and in segments; assert the same results and state."""
+    by_tick, in_segments = _played(config, False), _played(config, True)
+    assert in_segments._segment_parts, why_not_segments(in_segments.swarms)
+    assert by_tick._segment_parts is None
+    assert in_segments.episodes == by_tick.episodes
+    assert in_segments.tick == by_tick.tick
+    assert capture_npz(in_segments, 0, []) == capture_npz(by_tick, 0, [])
+    return in_segments
+
+
+def small(episodes: int = 3, **overrides: Any) -> Any:
+    return load_scenario("small", {"episodes": episodes, **overrides})
+
+
+@pytest.mark.parametrize(
+    ("teachers", "mix"),
+    [(("dp",), False), (("dp-black",), False), (("oracle", "dp-red"), True),
+     (("oracle", "dp", "dp-black"), True), (("braggart", "dp"), True), (("oracle", "dp"), False)],
+)  # fmt: skip
+def test_segments_play_the_run_of_the_tick_loop(teachers: tuple[str, ...], mix: bool) -> None:
+    assert_same_run(RunConfig(scenario=small(), teachers=teachers, mix=mix, engine="compiled"))
+
+
+def test_segments_under_damage_and_with_crossover_and_report_all() -> None:
+    scenario = small(
+        episodes=5,
+        robots=10,
+        nodes=36,
+        seed=12,
+        damage=[
+            {"after_episode": 2, "p_delete": 0.4, "p_add": 0.1, "cost_noise": 0.5},
+            {"after_episode": 3, "p_delete": 0.2, "p_add": 0.1, "cost_noise": 0.3},
+        ],
+        **{"students.crossover": True, "students.report_all": True},
+    )
+    assert_same_run(
+        RunConfig(scenario=scenario, teachers=("oracle", "dp-black"), mix=True, engine="compiled")
+    )
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    robots=st.integers(1, 12),
+    ticks=st.integers(1, 40),
+    teachers=st.sampled_from(
+        [("dp",), ("dp-black",), ("oracle", "dp-black"), ("braggart", "dp-red", "dp")]
+    ),
+    crossover=st.booleans(),
+    report_all=st.booleans(),
+    explore=st.booleans(),
+    fallback=st.sampled_from(["random", "first"]),
+    loop_guard=st.booleans(),
+)
+def test_random_runs_are_the_same_in_segments(
+    seed: int, robots: int, ticks: int, teachers: tuple[str, ...], crossover: bool,
+    report_all: bool, explore: bool, fallback: str, loop_guard: bool,
+) -> None:  # fmt: skip
+    scenario = small(
+        episodes=2, seed=seed, robots=robots, ticks=ticks,
+        **{"students.crossover": crossover, "students.report_all": report_all,
+           "students.explore": explore, "students.fallback": fallback,
+           "students.loop_guard": loop_guard},
+    )  # fmt: skip
+    assert_same_run(
+        RunConfig(scenario=scenario, teachers=teachers, mix=len(teachers) > 1, engine="compiled")
+    )
+
+
+def test_the_sample_buffer_and_the_hand_in_log_grow_mid_segment() -> None:
+    """Robots that stay away from home long fill their buffers: the call returns, grows, goes on."""
+    scenario = small(episodes=2, ticks=300, **{"victims.locate_p": 0.0})
+    sim = assert_same_run(RunConfig(scenario=scenario, teachers=("dp",), engine="compiled"))
+    assert sim.swarms[0].robots.samples.capacity > 64  # (it grew)
+
+
+@pytest.mark.parametrize(
+    ("config", "why"),
+    [
+        (RunConfig(scenario=small(), teachers=("dp",), engine="batched"), "compiled graph"),
+        (
+            RunConfig(
+                scenario=small(**{"channel.noise": 0.1}), teachers=("dp",), engine="compiled"
+            ),
+            "channel",
+        ),
+        (
+            RunConfig(scenario=small(), teachers=("dp",), trace_xbt=True, engine="batched"),
+            "compiled graph",
+        ),
+    ],
+)
+def test_runs_the_segments_cannot_play_go_tick_by_tick(config: RunConfig, why: str) -> None:
+    sim = Simulation(config)
+    reason = why_not_segments(sim.swarms)
+    assert reason is not None and why in reason
+    sim.play(None, None)
+    assert not sim._segment_parts

@@ -527,9 +527,12 @@ def decode_columns(batch: MessageBatch, descriptor: Descriptor) -> Columns | Non
                     items[field.name] = nested
         out[field.name] = FieldColumn(field, values, counts[:, slot] if kind > _MSG else None)
     columns = Columns(batch, out, items)
-    for field in fields:  # proto3 strings must be UTF-8: protobuf refuses the message otherwise
-        if field.type == FieldDescriptor.TYPE_STRING:
-            columns.strings(field.name)
+    try:  # proto3 strings must be UTF-8: protobuf refuses the message otherwise
+        for field in fields:
+            if field.type == FieldDescriptor.TYPE_STRING:
+                columns.strings(field.name)
+    except UnicodeDecodeError:
+        return None
     return columns
 
 

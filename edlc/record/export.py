@@ -115,7 +115,7 @@ class ExportResult:
         path: The dataset folder.
         runs: Run id -> the run's parameters (``file``, ``scenario``, ``teachers``, ``seed``).
         rows: Dataset folder (``swarm.state``) -> rows written.
-        messages: Dataset folder -> messages read for it.
+        messages: Dataset folder -> messages of its topic read (all episodes).
         warnings: What the reader warned about (incomplete or damaged files).
     """
 
@@ -387,9 +387,8 @@ def export(
                 _write(_arrow(rows), file)
                 written.setdefault(name, []).append(file)
                 result.rows[name] = result.rows.get(name, 0) + len(rows)
-                if table == DEFAULT_TABLE:
-                    count = run.topics[topic].count
-                    result.messages[name] = result.messages.get(name, 0) + count
+                count = run.topics[topic].count  # the messages the rows come from
+                result.messages[name] = result.messages.get(name, 0) + count
         if wanted is not None and (missing := sorted(wanted - seen_topics)):
             known = ", ".join(sorted(seen_topics)) or "none"
             raise RecordError(f"no topic {', '.join(missing)} in the runs (topics: {known})")

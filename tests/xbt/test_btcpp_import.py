@@ -466,7 +466,17 @@ def test_btcpp_examples_beyond_the_subset_are_refused(text, line, needle):
 
 
 # --------------------------------------------------------------------------- bad input
+DEEP = "<root><BehaviorTree ID='M'>" + "<Inverter>" * 5000 + "<A/>" + "</Inverter>" * 5000
+DEEP += "</BehaviorTree></root>"
+CHAIN = "<root main_tree_to_execute='T0'>" + "".join(
+    f"<BehaviorTree ID='T{i}'><Inverter><SubTree ID='T{i + 1}'/></Inverter></BehaviorTree>"
+    for i in range(120)
+)
+CHAIN += "<BehaviorTree ID='T120'><A/></BehaviorTree></root>"
+
 BAD = [
+    (DEEP, 1, "more than 99 nodes deep"),
+    (CHAIN, 1, "more than 99 nodes deep"),
     ("<root><BehaviorTree ID='M'><Sequence></BehaviorTree></root>", 1, "malformed XML"),
     ("<root BTCPP_format='3'><BehaviorTree ID='M'><A/></BehaviorTree></root>", 1, "version 4"),
     ("<tree/>", 1, "expected <root>"),
@@ -525,7 +535,9 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize(("text", "line", "needle"), BAD, ids=[b[2] for b in BAD])
+@pytest.mark.parametrize(
+    ("text", "line", "needle"), BAD, ids=[f"{i}-{b[2]}" for i, b in enumerate(BAD)]
+)
 def test_bad_input_is_one_line_naming_the_element_and_line(text, line, needle):
     with pytest.raises(BtcppImportError) as info:
         import_btcpp(text, filename="bad.xml")
@@ -534,6 +546,14 @@ def test_bad_input_is_one_line_naming_the_element_and_line(text, line, needle):
     where = f"bad.xml: line {line}: " if line is not None else "bad.xml: "
     assert message.startswith(where), message
     assert needle in message, message
+
+
+def test_the_deepest_importable_tree_loads_back():
+    text = "<root><BehaviorTree ID='M'>" + "<Inverter>" * 98 + "<A/>" + "</Inverter>" * 98
+    tree = import_btcpp(text + "</BehaviorTree></root>").tree  # 99 nodes deep
+    assert loads(dump(tree)) == tree
+    with pytest.raises(BtcppImportError, match="more than 99 nodes deep"):
+        import_btcpp(text.replace("<A/>", "<Inverter><A/></Inverter>") + "</BehaviorTree></root>")
 
 
 # --------------------------------------------------------------------------- the command

@@ -51,6 +51,7 @@ from xml.parsers import expat
 
 from edlc.xbt._tree import index_tree
 from edlc.xbt.errors import TreeFileError, XbtError
+from edlc.xbt.io.loader import MAX_TREE_DEPTH
 from edlc.xbt.io.schema import Tree, valid_name
 from edlc.xbt.nodes import (
     Action,
@@ -216,6 +217,7 @@ class _Importer:
         self.trees: dict[str, ET.Element] = {}
         self.conditions: set[str] = set()
         self.inlining: list[str] = []
+        self.depth = 0
 
     def note(self, element: ET.Element, text: str) -> None:
         self.notes.append(f"line {self.p.line(element)}: <{element.tag}>: {text}")
@@ -307,6 +309,19 @@ class _Importer:
         return tuple(out)
 
     def node(self, e: ET.Element) -> Node:
+        self.depth += 1
+        try:
+            if self.depth >= MAX_TREE_DEPTH:  # the document is one more level in a file
+                raise self.p.error(
+                    e,
+                    f"the tree nests more than {MAX_TREE_DEPTH - 1} nodes deep, subtrees inlined "
+                    f"(XBT files hold at most {MAX_TREE_DEPTH} levels)",
+                )
+            return self._node(e)
+        finally:
+            self.depth -= 1
+
+    def _node(self, e: ET.Element) -> Node:
         tag = e.tag
         if tag in _COMPOSITES:
             self.attributes(e, ("name",))

@@ -15,14 +15,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 from xbt_traced import run_traced
 
 from edlc.cli.app import app
+from edlc.xbt._tree import index_tree
 from edlc.xbt.io import dump, load, loads
 from edlc.xbt.io.btcpp import BtcppImportError, import_btcpp
 from edlc.xbt.nodes import (
@@ -614,3 +618,84 @@ def test_the_rescue_robot_from_btcpp_xml_earns_the_bundled_rewards(here: Path):
     )
     assert compiled.exit_code == 1
     assert len(compiled.stderr.splitlines()) == 1 and "compiled engine" in compiled.stderr
+
+
+# --------------------------------------------------------------------------- property
+def to_xml(node: Node) -> str:
+    """The BT.CPP element of an XBT node of the importable subset (the test's own exporter)."""
+    name = f' name="{node.name}"' if node.name else ""
+    kids = "".join(to_xml(child) for child in node.children)
+    if isinstance(node, Action):
+        return f'<Action ID="{node.leaf}"{name}/>'
+    if isinstance(node, Condition):
+        return f'<Condition ID="{node.leaf}"{name}/>'
+    if isinstance(node, Sequence):
+        tag = "Sequence" if node.memory else "ReactiveSequence"
+    elif isinstance(node, Choice):
+        tag = "Fallback" if node.memory else "ReactiveFallback"
+    elif isinstance(node, Parallel):
+        success, failure = {"all": (-1, 1), "any": (1, -1), "success_on_one": (1, 1)}[node.policy]
+        counts = f'success_count="{success}" failure_count="{failure}"'
+        return f"<Parallel{name} {counts}>{kids}</Parallel>"
+    elif isinstance(node, Negate):
+        tag = "Inverter"
+    elif isinstance(node, SuppressFailure):
+        tag = "ForceSuccess"
+    elif isinstance(node, Repeat):
+        return f'<Repeat{name} num_cycles="{node.times}">{kids}</Repeat>'
+    elif isinstance(node, Retry):
+        return (
+            f'<RetryUntilSuccessful{name} num_attempts="{node.times}">{kids}</RetryUntilSuccessful>'
+        )
+    else:
+        assert isinstance(node, Timeout)
+        return f'<Timeout{name} msec="{node.ticks * 50}">{kids}</Timeout>'
+    return f"<{tag}{name}>{kids}</{tag}>"
+
+
+@st.composite
+def importable(draw: st.DrawFn, depth: int = 0) -> Node:
+    """A random tree of the node types BT.CPP XML maps exactly (sibling names unique)."""
+    leaf_kinds = ["action", "condition"]
+    kinds = leaf_kinds if depth >= 4 else [*leaf_kinds, "seq", "choice", "par", "dec", "dec"]
+    kind = draw(st.sampled_from(kinds))
+    name = draw(st.sampled_from([None, None, "n", "m"]))
+    if kind == "action":
+        return Action(draw(st.sampled_from(["go", "Say(message=hi)", "x_1"])), name=name)
+    if kind == "condition":
+        return Condition(draw(st.sampled_from(["ok", "near"])), name=name)
+    if kind == "dec":
+        child = draw(importable(depth + 1))
+        which = draw(st.sampled_from(["negate", "suppress", "repeat", "retry", "timeout"]))
+        times = draw(st.integers(1, 4))
+        return {
+            "negate": Negate(child, name=name),
+            "suppress": SuppressFailure(child, name=name),
+            "repeat": Repeat(child, times, name=name),
+            "retry": Retry(child, times, name=name),
+            "timeout": Timeout(child, times, name=name),
+        }[which]
+    lo = 2 if kind == "par" else 0
+    kids = draw(st.lists(importable(depth + 1), min_size=lo, max_size=3))
+    seen: set[str] = set()
+    unique = []
+    for kid in kids:  # the importer keeps the first of two equal sibling names, so does this
+        if kid.name in seen:
+            kid = dataclasses.replace(kid, name=None)
+        seen.add(kid.name or "")
+        unique.append(kid)
+    kids_t = tuple(unique)
+    if kind == "seq":
+        return Sequence(kids_t, memory=draw(st.booleans()), name=name)
+    if kind == "choice":
+        return Choice(kids_t, memory=draw(st.booleans()), name=name)
+    policy = draw(st.sampled_from(["all", "any", "success_on_one"]))
+    return Parallel(kids_t, policy, name=name)
+
+
+@settings(max_examples=150, deadline=None)
+@given(importable())
+def test_exported_xml_imports_back_to_the_same_tree(tree: Node):
+    index_tree(tree)  # a valid tree (names are never digits, so ids cannot collide)
+    text = f'<root BTCPP_format="4"><BehaviorTree ID="T">{to_xml(tree)}</BehaviorTree></root>'
+    assert import_btcpp(text, tick_ms=50).tree.root == tree

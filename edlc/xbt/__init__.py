@@ -5,8 +5,9 @@
 * :class:`Interpreter` (:mod:`edlc.xbt.reference`) is the per-agent reference engine, the
   specification; :class:`BatchedEvaluator` (:mod:`edlc.xbt.batched`) ticks all agents at once
   with the same results; :func:`make_evaluator` (:mod:`edlc.xbt.engines`) picks one by swarm size.
-* Semantics (memory, resets, q_choice learning, plan ranking, randomness):
-  ``docs/xbt-semantics.md``.
+* Semantics (memory, reactive composites and halts, parallel policies, resets, q_choice
+  learning, plan ranking, randomness; py_trees and BehaviorTree.CPP compared):
+  ``docs/xbt-semantics.md``. BT.CPP XML trees are imported by :mod:`edlc.xbt.io.btcpp`.
 """
 
 from edlc.xbt.batched import BatchedEvaluator, QTable

@@ -47,7 +47,7 @@ class Status(IntEnum):
     """Execution status of a node. Values are stable: they are stored in arrays and recordings."""
 
     INACTIVE = 0
-    """Not ticked yet (or reset)."""
+    """Not ticked yet (or reset). In a trace: a halt record (see :mod:`edlc.xbt.trace`)."""
     SUCCEEDED = 1
     FAILED = 2
     RUNNING = 3

@@ -4,6 +4,12 @@ A node *visit* is one tick of one node for one agent; its record is emitted when
 returns (so a parent's record follows its children's: post-order). The template child of an
 external/q choice is visited once per candidate tried. Virtual ticks (plan ranking) are not traced.
 
+A *halt record* ``(agent, node_id, INACTIVE, 0.0)`` (the one status no visit has) says that a
+sequence or choice with ``memory=False`` halted ``node_id``, its child that was RUNNING on the
+previous tick and was not reached this tick (the child's whole subtree is reset; one record names
+it). It comes after the record of the child that stopped the composite and before the
+composite's own. Halts by ``when``, ``parallel`` and ``timeout`` are not traced.
+
 * The reference interpreter calls ``tracer.record(agent, node_id, status, reward)`` per visit.
 * The batched evaluator calls ``tracer.record_batch(node_id, agents, status, reward)`` once per
   node call, with arrays (copies the tracer may keep) aligned with ``agents``. A tracer that only

@@ -65,7 +65,7 @@ def test_a_nodes_reward_is_the_sum_of_its_ticked_childrens_rewards(tree, n, tick
 @given(tree=trees, n=st.integers(1, 3), ticks=st.integers(1, 8), seed=st.integers(0, 2**32 - 1))
 def test_virtual_ticks_never_touch_the_real_state(tree, n, ticks, seed):
     # every real call of a leaf is a traced visit; virtual (plan-ranking) calls leave no trace
-    # and must not have advanced the real scripts
+    # and must not have advanced the real scripts (halt records, status INACTIVE, are no calls)
     indexed = index_tree(tree)
     visits: dict[tuple[str, int], int] = defaultdict(int)
     world = None
@@ -73,7 +73,7 @@ def test_virtual_ticks_never_touch_the_real_state(tree, n, ticks, seed):
         world = tick_world
         for rec in records:
             node = indexed.nodes[indexed.ids.index(rec.node_id)]
-            if isinstance(node, ActionNode | ConditionNode):
+            if isinstance(node, ActionNode | ConditionNode) and rec.status != Status.INACTIVE:
                 visits[(node.leaf, rec.agent)] += 1
     assert world is not None
     for _, node in zip(indexed.ids, indexed.nodes, strict=True):

@@ -231,10 +231,14 @@ class Columns:
 
     def gather(self, spans: np.ndarray) -> bytes:
         """The bytes ``data[a:b]`` of every ``(a, b)`` in ``spans``, one after the other."""
+        from edlc.record._bulk import gather  # numba: columns come from it anyway
+
         data = self.batch.data
         if len(spans) and (spans[1:, 0] == spans[:-1, 1]).all():  # one run: a slice
             return data[spans[0, 0] : spans[-1, 1]].tobytes()
-        return b"".join(data[a:b].tobytes() for a, b in spans.tolist())
+        out = np.empty(int((spans[:, 1] - spans[:, 0]).sum()), dtype=np.uint8)
+        gather(data, np.ascontiguousarray(spans, dtype=np.int64), out)
+        return out.tobytes()
 
     def _decode(self, raw: bytes) -> str:
         text = self._texts.get(raw)

@@ -116,6 +116,14 @@ def _snapshot_episodes(attachments: Mapping[str, Any]) -> dict[int, bytes]:
     return found
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def _classes() -> dict[str, Any]:
     from edlc.record import schemas as S
 
@@ -237,9 +245,17 @@ def _copy_before(path: Path, first_ns: int, *, attachments: bool, declare: bool)
                     rec.declare_channel(channel.topic, cls)
             last: dict[str, tuple[str, int, bytes]] = {}
             order: list[str] = []
-            for schema, channel, message in reader.iter_messages(
-                ending_before=first_ns, log_time_order=False
-            ):
+            latched = (
+                []
+                if summary is None
+                else [c.topic for c in summary.channels.values() if _latched(c.topic)]
+            )  # (the reader skips the chunks without them)
+            messages = (
+                reader.iter_messages(topics=latched, ending_before=first_ns, log_time_order=False)
+                if latched and first_ns > 0
+                else ()
+            )
+            for schema, channel, message in messages:
                 if message.log_time >= first_ns or not _latched(channel.topic):
                     continue
                 if channel.topic not in last:
@@ -332,7 +348,7 @@ def cut(
     first_ns, end_ns = (first - 1) * ticks * dt, last * ticks * dt
     lineage = {
         "parent": parent.name,
-        "parent_sha256": hashlib.sha256(parent.read_bytes()).hexdigest(),
+        "parent_sha256": _sha256(parent),
         "episodes": [first, last],
         "ticks": [(first - 1) * ticks, last * ticks],
         "restored_from": restored,

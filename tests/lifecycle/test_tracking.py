@@ -182,3 +182,18 @@ def test_bad_targets_are_one_line_errors(tmp_path):
         r = runner.invoke(app, ["track", str(target), "--tracking-uri", _uri(tmp_path)])
         assert r.exit_code == 1 and message in r.stderr, r.output
         assert r.stderr.count("\n") == 1
+
+
+def test_cycle_track_logs_the_ledgers_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", _uri(tmp_path))
+    args = ["cycle", "-s", "small", "--iterations", "2", "--episodes", "2", "--ticks", "10"]
+    args += ["--registry", str(tmp_path / "reg"), "-o", str(tmp_path / "runs"), "-q", "--track"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "2 logged" in r.stderr
+    frame = mlflow.search_runs(experiment_names=["edlc"])
+    ledger = json.loads((tmp_path / "runs" / "ledger.json").read_text())
+    assert sorted(frame["tags.mlflow.runName"]) == sorted(Path(e["run"]).stem for e in ledger)
+    # the registry versions the runs used
+    assert set(frame["params.teacher.dp.version"]) == {e["deployed"] for e in ledger}

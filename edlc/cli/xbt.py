@@ -206,7 +206,7 @@ def import_xml(
 
     [bold]Examples[/bold]
 
-      [cyan]edlc xbt import examples/rescue.xml -o rescue-bt.json[/cyan]
+      [cyan]edlc xbt import datasets/xbt/rescue-btcpp.xml -o rescue-bt.json[/cyan]
 
       [cyan]edlc simulate --design rescue-bt.json --ticks 200[/cyan]
     """

@@ -322,6 +322,19 @@ def test_subtrees_inline_and_main_tree_to_execute():
     assert tree.root == Sequence((door, Choice((Action("open"),), name="Door")))
 
 
+def test_metadata_attributes_are_ignored():
+    """What BT.CPP's WriteTreeToXML and Groot2 add: _uid, _fullpath, project_name, ..."""
+    text = (
+        '<root BTCPP_format="4" project_name="P" main_tree_to_execute="M">'
+        '<BehaviorTree ID="M" _fullpath="" _description="d"><Sequence name="s" _uid="1">'
+        '<SubTree ID="T" _fullpath="s/T" _autoremap="true" _uid="2"/>'
+        '<Action ID="a" name="a" _uid="3"/></Sequence></BehaviorTree>'
+        '<BehaviorTree ID="T" _fullpath="T"><Action ID="b" _uid="4"/></BehaviorTree></root>'
+    )
+    tree = import_btcpp(text).tree.root
+    assert tree == Sequence((Action("b", name="T"), Action("a", name="a")), name="s")
+
+
 # --------------------------------------------------------------------------- BT.CPP's examples
 T01 = """
  <root BTCPP_format="4" >

@@ -33,7 +33,8 @@ are the XBT way of giving a leaf arguments: ``generate="g"`` makes the leaf the 
 ``external_choice`` over the candidates of generator ``g`` (plus ``key``, ``epsilon``, ``alpha``,
 ``initial``: a ``q_choice``). Anything else (other BT.CPP nodes, ``include``, blackboard ports
 ``{x}``, pre/post conditions ``_skipIf``..., subtree port remapping) is refused with one line
-naming the element and its line: :class:`BtcppImportError`.
+naming the element and its line: :class:`BtcppImportError`. Metadata (``_uid``, ``_fullpath``,
+``_description``, ``_autoremap``, ``project_name``) is ignored.
 
 The XML is parsed with :mod:`xml.parsers.expat` into :mod:`xml.etree.ElementTree` elements,
 keeping each element's line number.
@@ -146,6 +147,9 @@ _DECORATORS = frozenset(
 )
 _PARAMS = {"Repeat": "num_cycles", "RetryUntilSuccessful": "num_attempts", "Timeout": "msec"}
 _CHOICE_ATTRS = ("generate", "key", "epsilon", "alpha", "initial")
+_METADATA = frozenset({"_uid", "_fullpath", "_description", "_autoremap"})
+"""Attributes ignored wherever they appear: BT.CPP's own metadata (``WriteTreeToXML`` writes
+``_uid``/``_fullpath``), Groot2's descriptions, and ``_autoremap`` (there is no blackboard)."""
 
 
 class BtcppImportError(TreeFileError):
@@ -227,13 +231,13 @@ class _Importer:
         root = self.p.root
         if root.tag != "root":
             raise self.p.error(root, "expected <root> (a BT.CPP XML document) at the top level")
-        self.attributes(root, ("BTCPP_format", "main_tree_to_execute"))
+        self.attributes(root, ("BTCPP_format", "main_tree_to_execute", "project_name"))
         version = root.get("BTCPP_format")
         if version is not None and version != "4":
             raise self.p.error(root, f"BTCPP_format {version!r}: only version 4 is supported")
         for element in root:
             if element.tag == "BehaviorTree":
-                self.attributes(element, ("ID", "_description"))
+                self.attributes(element, ("ID",))
                 tree_id = element.get("ID")
                 if tree_id is None:
                     raise self.p.error(element, "missing attribute 'ID'")
@@ -279,7 +283,7 @@ class _Importer:
     # ---------------------------------------------------------------------------- nodes
     def attributes(self, element: ET.Element, allowed: tuple[str, ...]) -> None:
         for key in element.attrib:
-            if key not in allowed:
+            if key not in allowed and key not in _METADATA:
                 if key.startswith("_"):
                     what = "pre/post conditions and other reserved attributes are not supported"
                 else:
@@ -440,7 +444,7 @@ class _Importer:
         else:
             tree_id = e.tag
         for key in e.attrib:
-            if key not in ("ID", "name", "_autoremap"):
+            if key not in ("ID", "name") and key not in _METADATA:
                 raise self.p.error(
                     e, f"unsupported attribute {key!r} (subtree port remapping is not supported)"
                 )
@@ -468,7 +472,7 @@ class _Importer:
         ports: list[str] = []
         choice: dict[str, str] = {}
         for key, value in e.attrib.items():
-            if key in skip:
+            if key in skip or key in _METADATA:
                 continue
             if key.startswith("_"):
                 raise self.p.error(

@@ -25,12 +25,15 @@ def cut(
 ) -> None:
     """Cut episodes A..B of a run into a self-contained run file that verifies on its own.
 
-    The cut keeps the attachments (scenario, design, teachers), every channel (also those with
-    no message in the range), the graph and teacher models in force at A, and a snapshot at the
-    start of A, re-recorded from the nearest snapshot at or before A. Its run record names the
-    parent (file, sha256) and the range. The cut is checked against the parent before it is
-    written: `edlc diff CUT RUN --episodes A:B` is identical, `edlc replay CUT --verify`
-    re-creates it from its own start.
+    The cut keeps:
+      the attachments (scenario, design, teachers) and the run record;
+      every channel, also those with no message in the range;
+      the graph and teacher models in force at A;
+      a snapshot at the start of A, re-recorded from the nearest one before it.
+    Its run record names the parent (file, sha256) and the range.
+    It is checked against the parent before it is written:
+    edlc diff CUT RUN --episodes A:B is identical,
+    edlc replay CUT --verify re-creates it from its own start.
 
     Examples:
         edlc cut runs/cat.mcap --episodes 25:27 -o runs/cat-25-27.mcap

@@ -74,18 +74,20 @@ def track(
 ) -> None:
     """Log recorded runs to MLflow: params, per-episode metrics, report metrics, artifacts.
 
-    Per run: the resolved scenario keys and the teacher specs and versions as params; the
-    per-episode figures of every teacher and swarm as metrics with step = episode (log_batch
-    calls); the run metrics of `edlc report`; tags (sha256, design digest, format, edlc
-    version, git commit in a checkout); the MCAP and the report page as artifacts. A run is
-    identified by its sha256: tracking twice logs nothing new. A tracking server that cannot
-    be reached is a warning (exit 0): rerun the command later.
+    Per run:
+      params: the resolved scenario keys, the teacher specs and versions;
+      metrics: every teacher's and swarm's figures per episode (step = episode),
+      the run metrics of edlc report, in log_batch calls;
+      tags: sha256, design digest, format, edlc version, git commit in a checkout;
+      artifacts: the MCAP (--no-upload: its URI) and the report page.
+    A run is its sha256: tracking twice logs nothing new.
+    A tracking server that cannot be reached is a warning (exit 0): rerun later.
 
     Examples:
         edlc track runs/cat.mcap --tracking-uri sqlite:///mlflow.db
         edlc track runs/sweep/ --experiment paper-sweep --no-upload
         edlc track runs/cycle/ledger.json
-        mlflow ui --backend-store-uri sqlite:///mlflow.db     then http://127.0.0.1:5000
+        mlflow ui --backend-store-uri sqlite:///mlflow.db
     """
     from edlc.lifecycle.tracking import track as track_runs
 

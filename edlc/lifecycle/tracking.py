@@ -351,6 +351,7 @@ def _log_one(client: Any, experiment_id: str, path: Path, upload: bool, plots: b
 
     from edlc.feedback.metrics import run_metrics
     from edlc.feedback.report import write_report
+    from edlc.record import read_run
 
     sha = _sha256(path)
     done, unfinished = _existing(client, experiment_id, sha)
@@ -359,8 +360,6 @@ def _log_one(client: Any, experiment_id: str, path: Path, upload: bool, plots: b
     for run_id in unfinished:  # an earlier attempt that stopped half way
         client.delete_run(run_id)
     m = run_metrics(path, warn=False)
-    from edlc.record import read_run
-
     info = read_run(path, topics=[], warn=False).info
     run = client.create_run(experiment_id, tags=_tags(path, sha, info, upload), run_name=path.stem)
     run_id = run.info.run_id

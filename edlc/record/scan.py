@@ -22,7 +22,9 @@ import json
 import os
 import struct
 import zlib
+from collections import deque
 from collections.abc import Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -275,20 +277,25 @@ def _chunk_messages(
     parts: dict[int, list[MessageBatch]] = {}
     fast = _BulkChunks(raw, channel_ids, start, end) if bulk else None
     seen: set[tuple[int, int, int, int, str, int, int]] = set()
-    for index in sorted(indexes, key=lambda i: i.chunk_start_offset):
-        if start is not None and index.message_end_time < start:
-            continue
-        if end is not None and index.message_start_time >= end:
-            continue
-        if channel_ids is not None and not channel_ids.intersection(index.message_index_offsets):
-            continue
-        try:
-            f.seek(index.chunk_start_offset + 1 + 8)
-            chunk = Chunk.read(ReadDataStream(f))
-            batches = None if fast is None else fast.read(chunk)
-            records = list(breakup_chunk(chunk, validate_crc=True)) if batches is None else []
-        except Exception as exc:  # CRC mismatch, bad compression, cut records: skip the chunk
-            raw.damaged_chunks.append((index.chunk_start_offset, f"{type(exc).__name__}: {exc}"))
+    wanted = [
+        index
+        for index in sorted(indexes, key=lambda i: i.chunk_start_offset)
+        if not (start is not None and index.message_end_time < start)
+        and not (end is not None and index.message_start_time >= end)
+        and not (
+            channel_ids is not None and not channel_ids.intersection(index.message_index_offsets)
+        )
+    ]
+    for index, chunk, batches, error in _read_chunks(f, wanted, fast):
+        records: list[McapRecord] = []
+        if error is None and batches is None and chunk is not None:
+            try:
+                records = list(breakup_chunk(chunk, validate_crc=True))
+            except Exception as exc:  # CRC mismatch, bad compression, cut records
+                error = exc
+        if error is not None or chunk is None:  # skip the chunk
+            why = f"{type(error).__name__}: {error}"
+            raw.damaged_chunks.append((index.chunk_start_offset, why))
             continue
         key = _chunk_key(chunk)
         if key in seen:  # a chunk index listed twice, or a chunk copied: its messages once
@@ -325,6 +332,52 @@ def _chunk_messages(
     return out
 
 
+_Found = tuple[dict[int, MessageBatch], int]
+_Pending = tuple[ChunkIndex, Chunk | None, "Future[_Found | None] | None", Exception | None]
+_AHEAD = 4
+"""Chunks decompressed and walked ahead of the one being gathered (a bulk read)."""
+
+
+def _read_chunks(
+    f: BinaryIO, indexes: list[ChunkIndex], fast: _BulkChunks | None
+) -> Iterator[tuple[ChunkIndex, Chunk | None, _Found | None, Exception | None]]:
+    """``(index, chunk, its messages by the kernel or None, the error reading it)`` in order.
+
+    In a bulk read, chunks are decompressed, CRC-checked and walked on two threads (zstd, zlib
+    and the kernel release the GIL) while the file is read in order: the results, and so the
+    recording read, are those of a sequential read.
+    """
+
+    def read(index: ChunkIndex) -> tuple[Chunk | None, Exception | None]:
+        try:
+            f.seek(index.chunk_start_offset + 1 + 8)
+            return Chunk.read(ReadDataStream(f)), None
+        except Exception as exc:  # a damaged record: the chunk is skipped
+            return None, exc
+
+    if fast is None or len(indexes) < 2 or (os.cpu_count() or 1) < 2:
+        for index in indexes:
+            chunk, error = read(index)
+            found = None if fast is None or chunk is None else fast.read(chunk)
+            yield index, chunk, found, error
+        return
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        window: deque[
+            tuple[ChunkIndex, Chunk | None, Future[_Found | None] | None, Exception | None]
+        ]
+        window = deque()
+        for index in indexes:
+            chunk, error = read(index)
+            future = None if chunk is None else pool.submit(fast.read, chunk)
+            window.append((index, chunk, future, error))
+            if len(window) > _AHEAD:
+                first, chunk, future, error = window.popleft()
+                yield first, chunk, None if future is None else future.result(), error
+        while window:
+            first, chunk, future, error = window.popleft()
+            yield first, chunk, None if future is None else future.result(), error
+
+
 _MAX_U64 = 2**64 - 1
 
 
@@ -346,7 +399,7 @@ class _BulkChunks:
         self.lo = min(max(start or 0, 0), _MAX_U64)
         self.hi = None if end is None or end > _MAX_U64 else max(end, 0)
 
-    def read(self, chunk: Chunk) -> tuple[dict[int, MessageBatch], int] | None:
+    def read(self, chunk: Chunk) -> _Found | None:
         """The chunk's wanted messages and its strays; ``None``: leave it to mcap."""
         try:
             if chunk.compression == "zstd":

@@ -34,7 +34,7 @@ def export(
     sources: Annotated[
         list[Path],
         typer.Argument(
-            metavar="RUN.mcap... | SWEEP_DIR",
+            metavar="RUN.mcap|SWEEP_DIR",
             help="Run files (.mcap), or folders of runs (a sweep's output folder).",
             show_default=False,
         ),

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from edlc._jit import JIT
-from edlc.experiment import RunConfig
+from edlc.experiment import RunConfig, run, segments
 from edlc.experiment.loop import Simulation
 from edlc.experiment.segments import why_not_segments
 from edlc.experiment.snapshot import capture_npz
@@ -131,3 +131,43 @@ def test_runs_the_segments_cannot_play_go_tick_by_tick(config: RunConfig, why: s
     assert reason is not None and why in reason
     sim.play(None, None)
     assert not sim._segment_parts
+
+
+def _recording(config: RunConfig, path: Any, segments: bool, monkeypatch: Any) -> bytes:
+    monkeypatch.setattr(Simulation, "segments", segments)
+    run(config, path)
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("teachers", "mix", "overrides"),
+    [
+        (("dp",), False, {}),
+        (("oracle", "dp-black", "braggart"), True, {"students.crossover": True}),
+        (("oracle", "dp"), False, {"students.report_all": True}),  # two swarms, in step
+        (
+            ("oracle", "dp-black"),
+            True,
+            {"damage": [{"after_episode": 1, "p_delete": 0.4, "p_add": 0.1, "cost_noise": 0.3}]},
+        ),
+    ],
+)
+def test_a_recorded_run_in_segments_has_the_bytes_of_the_tick_loop(
+    teachers: tuple[str, ...], mix: bool, overrides: dict, tmp_path: Any, monkeypatch: Any
+) -> None:
+    config = RunConfig(
+        scenario=small(episodes=3, **overrides), teachers=teachers, mix=mix, engine="compiled"
+    )
+    by_tick = _recording(config, tmp_path / "tick.mcap", False, monkeypatch)
+    in_segments = _recording(config, tmp_path / "segments.mcap", True, monkeypatch)
+    assert in_segments == by_tick
+
+
+def test_a_recorded_window_holds_the_largest_tick(tmp_path: Any, monkeypatch: Any) -> None:
+    """Windows of a few ticks (a tiny RECORD_ROWS) give the same file as windows of 64."""
+    config = RunConfig(scenario=small(episodes=2), teachers=("oracle", "dp"), mix=True,
+                       engine="compiled")  # fmt: skip
+    wide = _recording(config, tmp_path / "wide.mcap", True, monkeypatch)
+    monkeypatch.setattr(segments, "RECORD_ROWS", 1)
+    narrow = _recording(config, tmp_path / "narrow.mcap", True, monkeypatch)
+    assert narrow == wide

@@ -17,7 +17,7 @@ import numpy as np
 from edlc.experiment.config import EpisodeResult, RunConfig, RunResult
 from edlc.experiment.parts import Step, Swarm, build_parts
 from edlc.experiment.recording import RunRecorder
-from edlc.experiment.segments import TickSegments, segments_for
+from edlc.experiment.segments import TickSegments, play_ticks, segments_for
 from edlc.experiment.tally import tally_tick
 from edlc.sim.rescue.arrays import group_of
 from edlc.teachers.base import TeacherSource
@@ -66,6 +66,10 @@ class Simulation:
             attached teachers).
     """
 
+    segments: bool = True
+    """Play in compiled segments where the run can (:mod:`~edlc.experiment.segments`); ``False``
+    (on a simulation or the class): always tick by tick (the same results, the same recording)."""
+
     def __init__(self, config: RunConfig, *, registry: TeacherSource | None = None) -> None:
         self.config = config
         self.dt_ns = config.scenario.dt_ns
@@ -80,10 +84,8 @@ class Simulation:
         self.worlds = [swarm.world for swarm in self.swarms]
         self.tick = 0
         self.episodes: list[EpisodeResult] = []
-        self.segments = True
-        """Play unrecorded runs in compiled segments where they can (:mod:`~edlc.experiment.
-        segments`); ``False``: always tick by tick (the same results)."""
         self._segment_parts: list[TickSegments] | None = None
+        self._segments_recording = False
 
     def teacher_versions(self) -> dict[str, str]:
         """Teacher name -> version (``builtin`` for teachers not from the registry)."""
@@ -151,10 +153,7 @@ class Simulation:
                 rec.teacher_models(first, episode)
             segments = self._segments(rec, at_tick)
             if segments is not None:  # the common path: many ticks a call, no Python between
-                for part in segments:
-                    tick = first
-                    while tick < first + sc.ticks:
-                        tick = part.play(tick, first + sc.ticks)
+                play_ticks(segments, first, first + sc.ticks, episode, rec)
                 self.tick = first + sc.ticks - 1
             else:
                 for tick in range(first, first + sc.ticks):
@@ -170,10 +169,12 @@ class Simulation:
         self, rec: RunRecorder | None, at_tick: Callable[[int], None] | None
     ) -> list[TickSegments] | None:
         """The swarms' compiled segments, when this run can play in them (else tick by tick)."""
-        if rec is not None or at_tick is not None or not self.segments:
+        if at_tick is not None or not self.segments:
             return None
-        if self._segment_parts is None:
-            self._segment_parts = segments_for(self.swarms) or []
+        recording = rec is not None
+        if self._segment_parts is None or self._segments_recording != recording:
+            self._segment_parts = segments_for(self.swarms, recording=recording) or []
+            self._segments_recording = recording
         return self._segment_parts or None
 
     def _tick(self, swarm: Swarm, tick: int, episode: int, rec: RunRecorder | None) -> None:

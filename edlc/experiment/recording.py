@@ -128,20 +128,38 @@ class RunRecorder:
         return self._target_nodes.take(target)
 
     def tick(self, swarm: Swarm, step: Step, tick: int, episode: int) -> None:
-        """Every per-tick topic of one swarm, in the order of the file."""
-        rec, s, robots, world = self.rec, swarm.index, swarm.robots, swarm.world
-        arrays = robots.arrays
-        x, y, heading = world.positions(robots)
-        continuous = world is not self.parts.world
+        """Every per-tick topic of one swarm, in the order of the file (its state as it is now)."""
+        arrays, world = swarm.robots.arrays, swarm.world
+        x, y, heading = world.positions(swarm.robots)
+        self.tick_of(
+            swarm, step, tick, episode,
+            (arrays.node, arrays.target, arrays.carrying, arrays.activity, x, y, heading),
+        )  # fmt: skip
+
+    def tick_of(
+        self, swarm: Swarm, step: Step, tick: int, episode: int, state: tuple[Any, ...]
+    ) -> None:
+        """:meth:`tick` of a swarm whose state at the tick is given.
+
+        Args:
+            swarm: The swarm (its school's messages and hand-ins of the tick; its tracer).
+            step: What its step produced.
+            tick: The tick.
+            episode: The episode.
+            state: ``(node, target, carrying, activity, x, y, heading)`` after the tick.
+        """
+        rec, s = self.rec, swarm.index
+        node, target, carrying, activity, x, y, heading = state
+        continuous = swarm.world is not self.parts.world
         rec.swarm_state(
             tick,
             episode=episode,
-            node=arrays.node,
-            target=self._target_node(arrays.target),
-            carrying=arrays.carrying,
+            node=node,
+            target=self._target_node(target),
+            carrying=carrying,
             teacher=step.teacher,
             reward=step.reward,
-            activity=arrays.activity,
+            activity=activity,
             swarm=s,
             x=x if continuous else None,
             y=y if continuous else None,
@@ -157,12 +175,12 @@ class RunRecorder:
         if swarm.school.handed:
             self._samples(swarm, tick, episode)
         if swarm.tracer is not None:
-            node, agent, status, value = swarm.tracer.take()
+            node_id, agent, status, value = swarm.tracer.take()
             rec.xbt_trace(
                 tick,
                 episode=episode,
                 node_ids=self.parts.node_ids,
-                node=node,
+                node=node_id,
                 agent=agent,
                 status=status,
                 reward=value,

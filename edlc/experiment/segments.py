@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from edlc.experiment.parts import Step
 from edlc.experiment.tick_kernel import DONE, GROW_LOG, GROW_SAMPLES, run_ticks
 from edlc.sim.rescue.compiled import CompiledRescue
 from edlc.sim.rescue.samples import Samples
@@ -31,8 +32,16 @@ from edlc.teachers.school_state import BASELINE_RATE, TRUST_RANGE
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.experiment.parts import Swarm
+    from edlc.experiment.recording import RunRecorder
 
-__all__ = ["TickSegments", "segments_for", "why_not_segments"]
+__all__ = ["RECORD_ROWS", "RECORD_WINDOW", "TickSegments", "play_ticks", "segments_for",
+           "why_not_segments"]  # fmt: skip
+
+RECORD_WINDOW = 64
+"""A recorded run keeps at most this many ticks before it writes them."""
+RECORD_ROWS = 1 << 21
+"""... and room for at most about this many reward events (a window of the largest swarms is
+shorter)."""
 
 
 def why_not_segments(swarms: list[Swarm]) -> str | None:
@@ -40,7 +49,7 @@ def why_not_segments(swarms: list[Swarm]) -> str | None:
     seen: set[int] = set()
     for swarm in swarms:
         school = swarm.school
-        if type(swarm.ticker) is not CompiledRescue or not swarm.ticker.jit:
+        if type(swarm.ticker) is not CompiledRescue:
             return f"swarm {swarm.index} is not on the compiled graph engine"
         if swarm.tracer is not None:
             return "the run records /xbt/trace"
@@ -55,11 +64,42 @@ def why_not_segments(swarms: list[Swarm]) -> str | None:
     return None
 
 
-def segments_for(swarms: list[Swarm]) -> list[TickSegments] | None:
+def segments_for(swarms: list[Swarm], *, recording: bool = False) -> list[TickSegments] | None:
     """One :class:`TickSegments` per swarm, or ``None`` if they must play tick by tick."""
     if why_not_segments(swarms) is not None:
         return None
-    return [TickSegments(swarm) for swarm in swarms]
+    return [TickSegments(swarm, recording=recording) for swarm in swarms]
+
+
+def play_ticks(
+    parts: list[TickSegments], first: int, stop: int, episode: int, rec: RunRecorder | None
+) -> None:
+    """Play ticks ``first .. stop - 1`` of every swarm in segments (recorded to ``rec``).
+
+    The swarms go in step: each segment ends where a teacher of any swarm may plan, and a
+    recorded run writes its ticks in windows, each tick's topics swarm by swarm as the
+    tick-by-tick loop writes them.
+    """
+    tick = first
+    while tick < stop:
+        end = min([part.begin(tick, stop) for part in parts])
+        if rec is None:
+            for part in parts:
+                part.run(tick, end)
+        else:
+            window = min(part.window for part in parts)
+            for start in range(tick, end, window):
+                until = min(end, start + window)
+                for part in parts:
+                    part.run(start, until)
+                for k in range(until - start):
+                    for part in parts:
+                        part.write(rec, start + k, k, episode)
+                for part in parts:
+                    part.learn()
+        for part in parts:
+            part.finish(tick, end)
+        tick = end
 
 
 class TickSegments:
@@ -67,23 +107,29 @@ class TickSegments:
 
     Args:
         swarm: A swarm that :func:`why_not_segments` accepts.
+        recording: Keep what each tick writes (:class:`~edlc.experiment.tick_kernel.
+            TickRecords`), in windows of :attr:`window` ticks.
     """
 
-    def __init__(self, swarm: Swarm) -> None:
+    def __init__(self, swarm: Swarm, *, recording: bool = False) -> None:
         self.swarm = swarm
         school, robots = swarm.school, swarm.robots
         n, n_t = robots.n_robots, len(school.teachers)
         self.teachers: list[SteadyTeacher] = list(school.teachers)
+        self.recording = recording
         self._reports = np.zeros((n, n_t), np.int64)
         self._visitors = np.zeros(n, np.int64)
         self._n_obs = np.zeros(1, np.int64)
         self._deciding = np.zeros(n, np.int32)
         self._terms = (
             np.zeros(n_t), np.zeros(n_t), np.zeros(n_t), np.zeros(n_t), np.ones(n_t),
-            np.zeros(n_t, np.int64), np.zeros(n_t), np.zeros(n_t), np.zeros(n_t),
+            np.zeros(n_t, np.int64), np.zeros(n_t), np.zeros(n_t), np.zeros(n_t), np.zeros(n_t),
         )  # fmt: skip
         self._log_fill = np.zeros(1, np.int64)
         self._log = self._log_arrays(1024)
+        self.window = 1
+        self._records = self._record_arrays(0, 1, 1, 1)
+        self._per_robot = 0
 
     @staticmethod
     def _log_arrays(room: int) -> tuple[np.ndarray, ...]:
@@ -93,35 +139,82 @@ class TickSegments:
             np.zeros(room, np.int32),
         )  # fmt: skip
 
-    def play(self, first: int, stop: int) -> int:
-        """Play ticks from ``first`` until a teacher may plan or ``stop``; the next tick."""
+    def _record_arrays(self, window: int, n: int, events: int, messages: int) -> tuple:
+        """:class:`~edlc.experiment.tick_kernel.TickRecords` for ``window`` ticks (0: none)."""
+        w = max(window, 1)
+        return (
+            window > 0, np.zeros(1, np.int64),
+            np.zeros((w, n), np.int32), np.zeros((w, n), np.int32), np.zeros((w, n), bool),
+            np.zeros((w, n), np.int8), np.zeros((w, n)), np.zeros((w, n), np.int32),
+            np.zeros(w + 1, np.int64), np.zeros(events, np.int32), np.zeros(events, np.int8),
+            np.zeros(events), np.zeros(w + 1, np.int64), np.zeros(messages, np.int8),
+            np.zeros(messages, np.int64), np.zeros(messages, np.int64),
+            np.zeros(messages, np.int64), np.zeros(messages, np.int64),
+            np.zeros(messages, bool), np.zeros(messages), np.zeros(messages),
+            np.zeros(messages, np.int64), np.zeros(w + 1, np.int64),
+        )  # fmt: skip
+
+    def _fit_records(self, per_robot: int) -> None:
+        """Record buffers for a window of ticks that always fits (sized for the graph's degree)."""
+        if not self.recording or per_robot == self._per_robot:
+            return
+        self._per_robot = per_robot
+        n, n_t = self.swarm.robots.n_robots, len(self.teachers)
+        self.window = max(1, min(RECORD_WINDOW, RECORD_ROWS // (n * per_robot)))
+        w = self.window
+        self._records = self._record_arrays(w, n, w * n * per_robot, w * n * (n_t + 4))
+
+    # -- a segment: begin, run, (write), finish ---------------------------------------------------
+    def begin(self, first: int, stop: int) -> int:
+        """Begin tick ``first`` for the teachers (a plan is published); the segment's last + 1.
+
+        That is ``stop``, or the first tick at which a teacher may plan.
+        """
         school = self.swarm.school
-        for t, teacher in enumerate(self.teachers):  # the first tick's begin (may plan)
+        for t, teacher in enumerate(self.teachers):
             if teacher.begin_tick():
                 school.publish(t)
         quiet = min(teacher.quiet_ticks() for teacher in self.teachers)
-        end = min(stop, first + 1 + quiet)
         self._load_terms()
-        tick = first
+        robots = self.swarm.robots
+        _, _, per_robot = self.swarm.ticker.buffers(robots.world.graph)  # type: ignore[attr-defined]
+        self._fit_records(per_robot)
+        return min(stop, first + 1 + quiet)
+
+    def run(self, tick: int, end: int) -> None:
+        """Play ticks ``tick .. end - 1`` (recorded: at most :attr:`window` of them)."""
+        self._records[1][0] = 0
         while tick < end:
             tick, why = self._call(tick, end)
             if why == GROW_SAMPLES:
                 samples = self.swarm.robots.samples
                 samples.grow(2 * samples.capacity)
-            elif why == GROW_LOG:  # the teachers learn what it holds; then twice the room
-                self._learn()
+            elif why == GROW_LOG:  # twice the room (unrecorded: after the teachers learn it)
+                if not self.recording:
+                    self._learn()
                 held = int(self.swarm.robots.samples.count.sum())
-                self._log = self._log_arrays(2 * max(held, self._log[0].size))
+                fill = int(self._log_fill[0])
+                room = 2 * max(held + fill, self._log[0].size)
+                self._log = tuple(
+                    np.concatenate([column[:fill], np.zeros(room - fill, column.dtype)])
+                    for column in self._log
+                )
             else:
-                assert why == DONE
+                assert why == DONE, why
+
+    def finish(self, first: int, end: int) -> None:
+        """After ticks ``first .. end - 1``: the teachers learn and count them; the tick is set."""
         for teacher in self.teachers:
             teacher.skip_ticks(end - first - 1)
         self._settle(end - 1)
-        return end
+
+    def learn(self) -> None:
+        """The teachers learn the samples handed in since the last time, in the order they came."""
+        self._learn()
 
     def _load_terms(self) -> None:
         """The teachers' advert inputs and earnings into :attr:`_terms`."""
-        reward, damage, hops, epsilon, promise, count, mean_damage, mean_ticks, _ = self._terms
+        reward, damage, hops, epsilon, promise, count, mean_damage, mean_ticks = self._terms[:8]
         for t, teacher in enumerate(self.teachers):
             plan, eps, factor = teacher.advert_inputs()
             advertiser = teacher.advertiser
@@ -175,19 +268,65 @@ class TickSegments:
             (self._log_fill, *self._log),
             (swarm.ep_reward, swarm.ep_deliveries, swarm.ep_failures, swarm.tally_scratch,
              self._deciding),
+            self._records,
         )  # fmt: skip
         n = int(self._n_obs[0])
         observed.extend(zip(*(column[:n].tolist() for column in obs), strict=True))
         return int(next_tick), int(why)
+
+    def write(self, rec: RunRecorder, tick: int, k: int, episode: int) -> None:
+        """Write tick ``tick`` (row ``k`` of the records) as :meth:`RunRecorder.tick` would."""
+        swarm = self.swarm
+        school = swarm.school
+        (_, _, node, target, carrying, activity, reward, deciding, ev_start, ev_robot, ev_kind,
+         ev_value, msg_start, kind, robot, teacher, entries, samples, accepted, expected,
+         epsilon, groups, log_start) = self._records  # fmt: skip
+        a, b = ev_start[k], ev_start[k + 1]
+        local = deciding[k]
+        step = Step(reward[k], local, swarm.global_teacher[local], ev_robot[a:b], ev_kind[a:b],
+                    ev_value[a:b])  # fmt: skip
+        log = school.messages
+        log.clear()
+        a, b = msg_start[k], msg_start[k + 1]
+        if b > a:
+            n = int(b - a)
+            asked = school.offers.asked_nodes
+            mask = groups[a:b].tolist()
+            log.extend_columns(
+                kind=kind[a:b].tolist(), robot=robot[a:b].tolist(), teacher=teacher[a:b].tolist(),
+                entries=entries[a:b].tolist(), corrupted=[0] * n, dropped=[0] * n,
+                expected_reward=expected[a:b].tolist(), epsilon=epsilon[a:b].tolist(),
+                samples=samples[a:b].tolist(), accepted=accepted[a:b].tolist(),
+                node=[asked[m] if m else "" for m in mask],
+            )  # fmt: skip
+        school.handed.clear()
+        a, b = log_start[k], log_start[k + 1]
+        if b > a:
+            rows = self._samples(int(a), int(b))
+            owner = self._log[6][a:b]
+            for t in range(len(self.teachers)):
+                if school.report_all:
+                    school.handed.append((t, rows))
+                else:
+                    mine = owner == t
+                    if mine.any():
+                        school.handed.append((t, rows if mine.all() else rows.select(mine)))
+        x, y, heading = swarm.world.positions_at(node[k])  # type: ignore[attr-defined]
+        rec.tick_of(swarm, step, tick, episode,
+                    (node[k], target[k], carrying[k], activity[k], x, y, heading))  # fmt: skip
+
+    def _samples(self, a: int, b: int) -> Samples:
+        """Rows ``a .. b - 1`` of the hand-in log as a sample batch (copies)."""
+        tick, src, dst, cost, failed, robot, _ = (column[a:b] for column in self._log)
+        return Samples(src.copy(), dst.copy(), cost.copy(), failed.copy(), robot.copy(),
+                       tick.copy())  # fmt: skip
 
     def _learn(self) -> None:
         """The teachers learn the samples handed in since the last time, in the order they came."""
         n = int(self._log_fill[0])
         if n == 0:
             return
-        tick, src, dst, cost, failed, robot, owner = (column[:n] for column in self._log)
-        everything = Samples(src.copy(), dst.copy(), cost.copy(), failed.copy(), robot.copy(),
-                             tick.copy())  # fmt: skip
+        everything, owner = self._samples(0, n), self._log[6][:n]
         for t, teacher in enumerate(self.teachers):
             if self.swarm.school.report_all:
                 teacher.learn(everything)

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from edlc._jit import njit
-from edlc.codes import Activity
+from edlc.codes import Activity, MessageKind
 from edlc.experiment.tally import _tally
 from edlc.sim.rescue import structs as S
 from edlc.sim.rescue.kernels import _rescue_tick
@@ -55,20 +55,27 @@ __all__ = [
     "DONE",
     "GROW_LOG",
     "GROW_SAMPLES",
+    "RECORDS_FULL",
     "HandInLog",
     "SchoolArrays",
     "Tallies",
     "TeacherTerms",
+    "TickRecords",
     "run_ticks",
 ]
 
 Array = np.ndarray[Any, Any]
 
-DONE, GROW_SAMPLES, GROW_LOG = 0, 1, 2
-"""Why :func:`run_ticks` returned: all ticks played, or before a tick that needs more room in
-the sample buffer or in the hand-in log."""
+DONE, GROW_SAMPLES, GROW_LOG, RECORDS_FULL = 0, 1, 2, 3
+"""Why :func:`run_ticks` returned: all ticks played; or before a tick that needs more room in
+the sample buffer, in the hand-in log, or in the tick records (the caller writes them out)."""
 
 _HOME = int(Activity.HOME)
+_REPORT, _REQUEST, _PLAN = (
+    int(MessageKind.REPORT),
+    int(MessageKind.PLAN_REQUEST),
+    int(MessageKind.PLAN),
+)
 
 
 class SchoolArrays(NamedTuple):
@@ -125,6 +132,8 @@ class TeacherTerms(NamedTuple):
     mean_ticks: Array
     rates: Array
     """Scratch: each teacher's advertised rate per tick, floored."""
+    expected_reward: Array
+    """Scratch: each teacher's advertised reward per delivery (what a plan message carries)."""
 
 
 class HandInLog(NamedTuple):
@@ -139,6 +148,40 @@ class HandInLog(NamedTuple):
     failed: Array
     robot: Array
     owner: Array
+
+
+class TickRecords(NamedTuple):
+    """What each tick of a recorded run writes (``RunRecorder``), tick by tick (row ``k``).
+
+    ``recording`` off: nothing is written. The per-robot rows are ``(W, N)``; the reward events
+    and the messages are appended in order, tick ``k``'s from ``*_start[k]`` to
+    ``*_start[k + 1]``, and so are the hand-in log's rows (``log_start``).
+    """
+
+    recording: bool
+    filled: Array
+    """``(1,)`` ticks recorded."""
+    node: Array
+    target: Array
+    carrying: Array
+    activity: Array
+    reward: Array
+    deciding: Array
+    ev_start: Array
+    ev_robot: Array
+    ev_kind: Array
+    ev_value: Array
+    msg_start: Array
+    msg_kind: Array
+    msg_robot: Array
+    msg_teacher: Array
+    msg_entries: Array
+    msg_samples: Array
+    msg_accepted: Array
+    msg_expected_reward: Array
+    msg_epsilon: Array
+    msg_groups: Array
+    log_start: Array
 
 
 class Tallies(NamedTuple):
@@ -189,6 +232,8 @@ def _hand_in(n_home, robots, samples, school, log):
     start = log.fill[0]
     w = start
     visitors = school.visitors
+    reports = school.reports[:n_home]
+    reports[:] = 0
     for v in range(n_home):
         r = visitors[v]
         for j in range(samples.filled[r]):
@@ -204,8 +249,6 @@ def _hand_in(n_home, robots, samples, school, log):
     if w == start:
         return
     log.fill[0] = w
-    reports = school.reports[:n_home]
-    reports[:] = 0
     note_reports(
         visitors[:n_home], log.robot[start:w], log.owner[start:w], robots.teacher, robots.plan,
         school.promises, school.used, school.promised, school.report_all, school.where, reports,
@@ -217,23 +260,23 @@ def _hand_in(n_home, robots, samples, school, log):
 def _offers(n_home, robots, plans, school, terms):
     """The visitors choose teachers by trust x rate and take the plans they accept."""
     n_t = terms.rates.size
+    for t in range(n_t):  # (one teacher: no choice, but its plan messages carry its advert)
+        reward, _, ticks = advert_numbers(
+            terms.plan_reward[t], terms.plan_damage[t], terms.hops[t], terms.epsilon[t],
+            terms.promise[t], terms.reported[t], terms.mean_damage[t], terms.mean_ticks[t],
+        )  # fmt: skip
+        terms.expected_reward[t] = reward
+        rate = advert_rate(reward, ticks)
+        terms.rates[t] = rate if (rate != rate or rate > school.min_rate) else school.min_rate
     if n_t == 1:
         terms.rates[0] = 1.0
-    else:
-        for t in range(n_t):
-            reward, _, ticks = advert_numbers(
-                terms.plan_reward[t], terms.plan_damage[t], terms.hops[t], terms.epsilon[t],
-                terms.promise[t], terms.reported[t], terms.mean_damage[t], terms.mean_ticks[t],
-            )  # fmt: skip
-            rate = advert_rate(reward, ticks)
-            terms.rates[t] = rate if (rate != rate or rate > school.min_rate) else school.min_rate
     n = choose_offers(
         school.visitors[:n_home], school.u, school.trust, terms.rates, school.source,
         school.current, robots.teacher, school.crossover, school.offer_robot,
         school.offer_teacher, school.offer_groups, school.offer_accepted,
     )  # fmt: skip
     if n == 0:
-        return
+        return 0
     _, n_targets, n_nodes = plans.tables.shape
     take_as_sent(
         n, school.offer_robot, school.offer_teacher, school.offer_groups, school.offer_accepted,
@@ -241,10 +284,64 @@ def _offers(n_home, robots, plans, school, terms):
         school.offer_entries,
     )  # fmt: skip
     tally_offers(n, school.offer_teacher, school.offer_accepted, school.offered, school.accepted)
+    return n
+
+
+@njit(inline="always")
+def _message(records, m, kind, robot, teacher, samples, entries, accepted, reward, epsilon,
+             groups):  # fmt: skip
+    records.msg_kind[m] = kind
+    records.msg_robot[m] = robot
+    records.msg_teacher[m] = teacher
+    records.msg_samples[m] = samples
+    records.msg_entries[m] = entries
+    records.msg_accepted[m] = accepted
+    records.msg_expected_reward[m] = reward
+    records.msg_epsilon[m] = epsilon
+    records.msg_groups[m] = groups
+    return m + 1
+
+
+@njit(inline="always")
+def _log_visit(n_home, n_offers, school, terms, plans, records, m):
+    """The visit's messages: per robot its reports (by teacher), then each offer's two."""
+    reports, visitors = school.reports, school.visitors
+    j = 0
+    for p in range(n_home):
+        r = visitors[p]
+        for t in range(reports.shape[1]):
+            if reports[p, t] != 0:
+                m = _message(records, m, _REPORT, r, t, reports[p, t], 0, False, 0.0, 0.0, 0)
+        while j < n_offers and school.offer_robot[j] == r:
+            t, groups = school.offer_teacher[j], school.offer_groups[j]
+            m = _message(records, m, _REQUEST, r, t, 0, 0, False, 0.0, 0.0, groups)
+            m = _message(
+                records, m, _PLAN, r, t, 0, school.offer_entries[j], school.offer_accepted[j],
+                terms.expected_reward[t], plans.live_epsilon[t], groups,
+            )  # fmt: skip
+            j += 1
+    return m
+
+
+@njit(inline="always")
+def _record_rows(k, robots, events, n_ev, tallies, records):
+    """Tick ``k``'s per-robot rows and reward events."""
+    records.node[k] = robots.node
+    records.target[k] = robots.target
+    records.carrying[k] = robots.carrying
+    records.activity[k] = robots.activity
+    records.reward[k] = robots.reward
+    records.deciding[k] = tallies.deciding
+    e = records.ev_start[k]
+    for j in range(n_ev):
+        records.ev_robot[e + j] = events.robot[j]
+        records.ev_kind[e + j] = events.kind[j]
+        records.ev_value[e + j] = events.value[j]
+    records.ev_start[k + 1] = e + n_ev
 
 
 @njit
-def _run_ticks(span, rngs, tree, school, terms, log, tallies):
+def _run_ticks(span, rngs, tree, school, terms, log, tallies, records):
     first, stop, per_robot = span
     robot_rng, robot_u, school_rng = rngs
     robots, world, plans, rules, samples, events, scratch = tree
@@ -264,6 +361,13 @@ def _run_ticks(span, rngs, tree, school, terms, log, tallies):
             return tick, GROW_SAMPLES
         if log.fill[0] + held > log_room:
             return tick, GROW_LOG
+        k = records.filled[0]
+        if records.recording and (
+            k == records.node.shape[0]
+            or records.ev_start[k] + n * per_robot > records.ev_robot.shape[0]
+            or records.msg_start[k] + n * (terms.rates.size + 2 * 2) > records.msg_kind.shape[0]
+        ):
+            return tick, RECORDS_FULL
         # -- begin: draws, rewards cleared, last tick's deliveries told ---------------------
         _fill(robot_rng, robot_u)
         robots.reward[:] = 0.0
@@ -276,9 +380,14 @@ def _run_ticks(span, rngs, tree, school, terms, log, tallies):
                 school.visitors[n_home] = i
                 n_home += 1
                 robots.activity[i] = _HOME
+        if records.recording:
+            records.log_start[k] = log.fill[0]
+        m = records.msg_start[k] if records.recording else 0
         if n_home:
             _hand_in(n_home, robots, samples, school, log)
-            _offers(n_home, robots, plans, school, terms)
+            n_offers = _offers(n_home, robots, plans, school, terms)
+            if records.recording:
+                m = _log_visit(n_home, n_offers, school, terms, plans, records, m)
         # -- the tree, then the deliveries' judgement and the tallies -----------------------
         n_ev, n_dropped = _rescue_tick(
             robots, S.Tick(tick, robot_u), world, plans, rules, samples, events, scratch
@@ -295,11 +404,16 @@ def _run_ticks(span, rngs, tree, school, terms, log, tallies):
             events.kind[:n_ev], tallies.ep_reward, tallies.ep_deliveries, tallies.ep_failures,
             tallies.deciding, tallies.sums,
         )  # fmt: skip
+        if records.recording:
+            _record_rows(k, robots, events, n_ev, tallies, records)
+            records.msg_start[k + 1] = m
+            records.log_start[k + 1] = log.fill[0]
+            records.filled[0] = k + 1
     return stop, DONE
 
 
 @njit
-def run_ticks(span, rngs, tree, school, terms, log, tallies):
+def run_ticks(span, rngs, tree, school, terms, log, tallies, records):
     """Play ticks ``span[0] .. span[1] - 1`` of one swarm; ``(next tick, why it returned)``.
 
     Args:
@@ -312,10 +426,11 @@ def run_ticks(span, rngs, tree, school, terms, log, tallies):
         terms: :class:`TeacherTerms`.
         log: :class:`HandInLog`.
         tallies: :class:`Tallies`.
+        records: :class:`TickRecords`.
 
     Returns:
-        The next tick to play (``span[1]`` when done) and :data:`DONE`, :data:`GROW_SAMPLES` or
-        :data:`GROW_LOG`.
+        The next tick to play (``span[1]`` when done) and :data:`DONE`, :data:`GROW_SAMPLES`,
+        :data:`GROW_LOG` or :data:`RECORDS_FULL`.
     """
     robots, world, plans, rules, samples, events, scratch = tree
     return _run_ticks(
@@ -323,4 +438,5 @@ def run_ticks(span, rngs, tree, school, terms, log, tallies):
         (S.Robots(*robots), S.WorldGraph(*world), S.Plans(*plans), S.Rules(*rules),
          S.SampleLog(*samples), S.Events(*events), S.Scratch(*scratch)),
         SchoolArrays(*school), TeacherTerms(*terms), HandInLog(*log), Tallies(*tallies),
+        TickRecords(*records),
     )  # fmt: skip

@@ -62,6 +62,7 @@ def test_check_determinism_on_the_small_scenario():
 def test_check_determinism_fails_on_a_run_that_reads_the_clock(monkeypatch):
     import time
 
+    from edlc.experiment.loop import Simulation
     from edlc.sim.rescue import leaves
 
     original = leaves.RescueSwarm.begin_tick
@@ -71,6 +72,7 @@ def test_check_determinism_fails_on_a_run_that_reads_the_clock(monkeypatch):
         self.arrays.reward[:1] += time.perf_counter_ns() % 7  # a hidden input
 
     monkeypatch.setattr(leaves.RescueSwarm, "begin_tick", leaky)
+    monkeypatch.setattr(Simulation, "segments", False)  # (compiled segments call no begin_tick)
     with pytest.raises(kit.CheckError, match="not deterministic"):
         kit.check_determinism(
             "small",

@@ -63,7 +63,11 @@ class GraphWorld:
 
     def positions(self, swarm: TickedSwarm) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``(x, y, heading)`` of the robots: the coordinates of their nodes, no heading."""
-        xy = self.graph.coords[swarm.arrays.node]
+        return self.positions_at(swarm.arrays.node)
+
+    def positions_at(self, node: np.ndarray) -> tuple[np.ndarray, np.ndarray, None]:
+        """``(x, y, heading)`` of robots at these nodes (the coordinates of the nodes)."""
+        xy = self.graph.coords[node]
         return xy[:, 0], xy[:, 1], None
 
     def graph_changed(self) -> None:

@@ -251,6 +251,13 @@ class Columns:
     def _raw(self, name: str) -> list[bytes]:
         spans = self.fields[name].values
         data = self.batch.data
+        lengths = spans[:, 1] - spans[:, 0]
+        if len(spans) > 16 and (lengths == lengths[0]).all():  # one length: dedupe in numpy
+            n = int(lengths[0])
+            rows = data[spans[:, :1] + np.arange(n)] if n else np.zeros((len(spans), 0), np.uint8)
+            unique, inverse = np.unique(rows, axis=0, return_inverse=True)
+            values = [row.tobytes() for row in unique]
+            return [values[i] for i in inverse.reshape(-1).tolist()]
         return [data[a:b].tobytes() for a, b in spans.tolist()]
 
     def strings(self, name: str) -> np.ndarray:

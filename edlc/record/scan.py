@@ -137,7 +137,7 @@ class RawRecording:
     batches: dict[int, MessageBatch] | None = None
 
 
-def _chunk_key(chunk: Chunk) -> tuple[int, int, int, int, str, int, int]:
+def _chunk_key(chunk: Chunk) -> _Key:
     """What identifies a chunk's content: two chunks with the same key are one record copied."""
     return (
         chunk.message_start_time,
@@ -286,7 +286,7 @@ def _chunk_messages(
             channel_ids is not None and not channel_ids.intersection(index.message_index_offsets)
         )
     ]
-    for index, chunk, batches, error in _read_chunks(f, wanted, fast):
+    for index, chunk, batches, error, known_key in _read_chunks(f, wanted, fast):
         records: list[McapRecord] = []
         if error is None and batches is None and chunk is not None:
             try:
@@ -297,7 +297,7 @@ def _chunk_messages(
             why = f"{type(error).__name__}: {error}"
             raw.damaged_chunks.append((index.chunk_start_offset, why))
             continue
-        key = _chunk_key(chunk)
+        key = known_key or _chunk_key(chunk)
         if key in seen:  # a chunk index listed twice, or a chunk copied: its messages once
             raw.duplicate_chunks.append(index.chunk_start_offset)
             continue
@@ -333,18 +333,22 @@ def _chunk_messages(
 
 
 _Found = tuple[dict[int, MessageBatch], int]
-_Pending = tuple[ChunkIndex, Chunk | None, "Future[_Found | None] | None", Exception | None]
+_Key = tuple[int, int, int, int, str, int, int]
+_Work = tuple[_Found | None, _Key]
+_Pending = tuple[ChunkIndex, Chunk | None, "Future[_Work] | None", Exception | None]
+_Read = tuple[ChunkIndex, Chunk | None, _Found | None, Exception | None, _Key | None]
 _AHEAD = 4
 """Chunks decompressed and walked ahead of the one being gathered (a bulk read)."""
 
 
 def _read_chunks(
     f: BinaryIO, indexes: list[ChunkIndex], fast: _BulkChunks | None
-) -> Iterator[tuple[ChunkIndex, Chunk | None, _Found | None, Exception | None]]:
-    """``(index, chunk, its messages by the kernel or None, the error reading it)`` in order.
+) -> Iterator[_Read]:
+    """``(index, chunk, its messages by the kernel or None, the error reading it, its key)``.
 
-    In a bulk read, chunks are decompressed, CRC-checked and walked on two threads (zstd, zlib
-    and the kernel release the GIL) while the file is read in order: the results, and so the
+    In file order; the key (:func:`_chunk_key`) is ``None`` when not computed yet. In a bulk
+    read, chunks are decompressed, CRC-checked, keyed and walked on two threads (zstd, zlib and
+    the kernel release the GIL) while the file is read in order: the results, and so the
     recording read, are those of a sequential read.
     """
 
@@ -359,23 +363,30 @@ def _read_chunks(
         for index in indexes:
             chunk, error = read(index)
             found = None if fast is None or chunk is None else fast.read(chunk)
-            yield index, chunk, found, error
+            yield index, chunk, found, error, None
         return
+    bulk = fast
+
+    def work(chunk: Chunk) -> _Work:
+        return bulk.read(chunk), _chunk_key(chunk)
+
+    def done(pending: _Pending) -> _Read:
+        index, chunk, future, error = pending
+        if future is None:
+            return index, chunk, None, error, None
+        found, key = future.result()
+        return index, chunk, found, error, key
+
     with ThreadPoolExecutor(max_workers=2) as pool:
-        window: deque[
-            tuple[ChunkIndex, Chunk | None, Future[_Found | None] | None, Exception | None]
-        ]
-        window = deque()
+        window: deque[_Pending] = deque()
         for index in indexes:
             chunk, error = read(index)
-            future = None if chunk is None else pool.submit(fast.read, chunk)
+            future = None if chunk is None else pool.submit(work, chunk)
             window.append((index, chunk, future, error))
             if len(window) > _AHEAD:
-                first, chunk, future, error = window.popleft()
-                yield first, chunk, None if future is None else future.result(), error
+                yield done(window.popleft())
         while window:
-            first, chunk, future, error = window.popleft()
-            yield first, chunk, None if future is None else future.result(), error
+            yield done(window.popleft())
 
 
 _MAX_U64 = 2**64 - 1

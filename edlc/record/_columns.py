@@ -248,24 +248,37 @@ class Columns:
             text = self._texts[raw] = raw.decode()  # invalid UTF-8 raises, as protobuf would
         return text
 
-    def _raw(self, name: str) -> list[bytes]:
+    def _raw(self, name: str) -> tuple[list[bytes], np.ndarray | None]:
+        """The field's byte strings: ``(values, None)``, or ``(distinct values, index of each)``.
+
+        Strings of one length (addresses, frame ids, node ids) are told apart in numpy by a
+        hash of their bytes, checked against the bytes themselves.
+        """
         spans = self.fields[name].values
         data = self.batch.data
         lengths = spans[:, 1] - spans[:, 0]
-        if len(spans) > 16 and (lengths == lengths[0]).all():  # one length: dedupe in numpy
-            n = int(lengths[0])
-            rows = data[spans[:, :1] + np.arange(n)] if n else np.zeros((len(spans), 0), np.uint8)
-            unique, inverse = np.unique(rows, axis=0, return_inverse=True)
-            values = [row.tobytes() for row in unique]
-            return [values[i] for i in inverse.reshape(-1).tolist()]
-        return [data[a:b].tobytes() for a, b in spans.tolist()]
+        n = int(lengths[0]) if len(lengths) else 0
+        if len(spans) > 16 and n <= 256 and (lengths == n).all():
+            rows = data[spans[:, :1] + np.arange(n)]
+            h = np.zeros(len(rows), dtype=np.uint64)
+            for j in range(n):  # FNV-1a over the columns (uint64 arithmetic wraps)
+                h = (h ^ rows[:, j]) * np.uint64(0x100000001B3)
+            _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
+            inverse = inverse.reshape(-1)
+            if (rows[first][inverse] == rows).all():
+                return [rows[k].tobytes() for k in first.tolist()], inverse
+        return [data[a:b].tobytes() for a, b in spans.tolist()], None
 
     def strings(self, name: str) -> np.ndarray:
         """A string field (scalar: one per message; repeated: every element) as ``str`` objects."""
         done = self._strings.get(name)
         if done is None:
-            raw = self._raw(name)
+            raw, inverse = self._raw(name)
+            values: list[Any] = raw
             if self.fields[name].field.type != FieldDescriptor.TYPE_BYTES:
-                raw = [self._decode(b) for b in raw]  # type: ignore[misc]
-            done = self._strings[name] = np.array([*raw, None], dtype=object)[:-1]
+                values = [self._decode(b) for b in raw]
+            done = np.array([*values, None], dtype=object)[:-1]
+            if inverse is not None:
+                done = done[inverse]
+            self._strings[name] = done
         return done.copy()

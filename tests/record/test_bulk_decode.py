@@ -274,3 +274,14 @@ def test_a_value_that_does_not_fit_its_column_falls_back_to_protobuf() -> None:
 )
 def test_damaged_payloads_are_left_to_protobuf(payload: bytes) -> None:
     assert _bulk.decode_columns(_batch([payload]), S.SwarmState.DESCRIPTOR) is None
+
+
+@given(st.lists(st.sampled_from(["dp-a", "dp-b", "orac", "\u00e9tt"]), min_size=17, max_size=80))
+@settings(max_examples=30, deadline=None)
+def test_many_strings_of_one_length_decode_as_protobuf_reads_them(names: list[str]) -> None:
+    payloads = [
+        S.EpisodeSummary(episode=i, teacher=t).SerializeToString() for i, t in enumerate(names)
+    ]
+    columns = _bulk.decode_columns(_batch(payloads), S.EpisodeSummary.DESCRIPTOR)
+    assert columns is not None
+    assert columns.strings("teacher").tolist() == names

@@ -1,7 +1,10 @@
 """Benchmark of whole runs (``edlc.experiment.run``): wall time and robot-ticks/s, per engine.
 
-Every case runs with the compiled engine and the batched engine, one after the other (the same
-load), so their figures stand side by side:
+Every case runs three ways, one after the other (the same load), so their figures stand side by
+side: ``compiled`` (the compiled engine, whole ticks in compiled segments where the run allows:
+:mod:`edlc.experiment.segments`, the default), ``compiled-ticks`` (the compiled engine played tick
+by tick: ``Simulation.segments = False``, the loop before the segments) and ``batched`` (the
+batched XBT evaluator):
 
 * ``paper-static``: 200 nodes, 50 robots, 100 episodes x 250 ticks, one DP teacher, unrecorded
   and recorded (MCAP to a temporary file; its size is reported). The recording overhead is
@@ -16,15 +19,22 @@ load), so their figures stand side by side:
   episode), ``plan_seconds_per_episode`` its mean per episode, ``plan_share_of_episodes`` its
   share of ``wall_seconds`` and ``plan_seconds_max`` the longest plan (episode 1 reuses the first
   plan, made in the setup, when no samples came in: its plan takes no time).
+* ``rescue-q``: paper-static with the RL(Q) design (``students.controller = "q"``), 20 episodes,
+  unrecorded (it plays tick by tick: its Q-tables are not in the segments).
 * ``python_calls``: Python function calls per tick of paper-static on the compiled engine,
   unrecorded and recorded (``sys.setprofile``; the goal is none on the common path).
+* ``original``: with ``--original`` and luajit present, the paper's original code on the same
+  scenario (``../shared/original/run-original.sh default``, 100 x 250 ticks, 50 robots, about 5
+  minutes), else the reference figure measured on this kind of machine
+  (:data:`ORIGINAL_SECONDS`); ``speedup_vs_original_*`` divide it by edlc's paper-static time.
 * ``cli``: ``edlc simulate -s small`` in a fresh process with an empty numba cache (cold:
   compiling) and again (warm: the cache), wall time of the whole command.
 
 ``wall_seconds`` is what :func:`~edlc.experiment.run` reports (the episodes, without building the
 world); ``setup_seconds`` is the rest (graph generation, teacher maps, first plans).
 
-Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--profile EPISODES] [--calls]``.
+Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--original] [--profile EPISODES]
+[--calls]``.
 ``--quick`` runs 10 paper-static episodes, 2 of the others (``large`` at 25 ticks); ``--profile N``
 instead profiles (cProfile) the recorded paper-static run with the compiled engine for N episodes
 and prints the top functions by own time and by cumulative time; ``--calls`` only counts the Python
@@ -39,6 +49,7 @@ import io
 import json
 import os
 import pstats
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -50,7 +61,14 @@ from typing import Any
 
 import edlc.teachers.dp
 from edlc.experiment import RunConfig, run
+from edlc.experiment.loop import Simulation
 from edlc.sim.scenario import load_scenario
+
+ORIGINAL_SECONDS = 313.0
+"""The original LuaJIT code on paper-static (``run-original.sh default``), measured on this kind
+of machine (2026-12, ``docs/original-experiment.md``): the reference when luajit is absent."""
+ENGINES = ("compiled", "compiled-ticks", "batched")
+ORIGINAL = Path(__file__).resolve().parents[2] / "shared" / "original" / "run-original.sh"
 
 
 @contextlib.contextmanager
@@ -82,11 +100,17 @@ def _case(
     teachers: tuple[str, ...] = ("dp",),
 ) -> dict[str, Any]:
     sc = load_scenario(preset, overrides)
-    config = RunConfig(scenario=sc, teachers=teachers, engine=engine)
+    config = RunConfig(
+        scenario=sc, teachers=teachers, engine="compiled" if engine != "batched" else engine
+    )
+    Simulation.segments = engine == "compiled"
     with tempfile.TemporaryDirectory() as tmp, _timed_plans() as plans:
         out = Path(tmp) / "run.mcap" if recorded else None
         started = time.perf_counter()
-        result = run(config, out)
+        try:
+            result = run(config, out)
+        finally:
+            Simulation.segments = True
         total = time.perf_counter() - started
         size = out.stat().st_size if out is not None else 0
     ticks = result.ticks
@@ -118,6 +142,24 @@ def _case(
         row["plan_seconds_max"] = round(max(in_episodes, default=0.0), 3)
         row["plan_share_of_episodes"] = round(sum(in_episodes) / result.wall_seconds, 3)
     return row
+
+
+def _original(measure: bool) -> dict[str, Any]:
+    """The original code's seconds on paper-static: measured (``--original``) or the reference."""
+    if measure and shutil.which("luajit") and ORIGINAL.exists():
+        with tempfile.TemporaryDirectory() as tmp:
+            started = time.perf_counter()
+            subprocess.run(
+                [str(ORIGINAL), "default"], env={**os.environ, "OUT": f"{tmp}/out.txt"},
+                check=True, stdout=subprocess.DEVNULL,
+            )  # fmt: skip
+            seconds = time.perf_counter() - started
+        return {"original_seconds": round(seconds, 1), "original_source": "measured now"}
+    why = "not asked (--original)" if not measure else "luajit or the original absent"
+    return {
+        "original_seconds": ORIGINAL_SECONDS,
+        "original_source": f"reference figure ({why})",
+    }
 
 
 def _cli_times() -> dict[str, float]:
@@ -208,6 +250,9 @@ def _profile(episodes: int, top: int = 25) -> dict[str, Any]:
 
 
 def main(argv: list[str]) -> None:
+    if "--original-only" in argv:
+        print(json.dumps(_original(True)))
+        return
     if "--calls" in argv:
         print(json.dumps([python_calls_per_tick(recorded=r) for r in (False, True)]))
         return
@@ -221,6 +266,7 @@ def main(argv: list[str]) -> None:
     big = {"nodes": 2000, "robots": 1000, "episodes": 2 if quick else 10, "graph.p_add": 0.01}
     large: dict[str, Any] = {"episodes": 2, "ticks": 25} if quick else {"episodes": 3}
     three = ("oracle", "dp-red", "dp-black")
+    rl = {"episodes": 5 if quick else 20, "students.controller": "q"}
     cases: list[tuple[str, str, dict[str, Any], bool, tuple[str, ...]]] = [
         ("paper-static", "paper-static", static, False, ("dp",)),
         ("paper-static", "paper-static", static, True, ("dp",)),
@@ -228,15 +274,19 @@ def main(argv: list[str]) -> None:
         ("1000x2000", "paper-static", big, False, ("dp",)),
         ("large", "large", large, False, ("dp",)),
         ("large", "large", large, True, ("dp",)),
+        ("rescue-q", "paper-static", rl, False, ("dp",)),
     ]
-    run(RunConfig(scenario=load_scenario("small", {"episodes": 1})), None)  # compile first
+    for engine in ENGINES:  # compile first (each way)
+        _case("warm-up", "small", {"episodes": 1}, True, engine)
     rows = []
     for name, preset, overrides, recorded, teachers in cases:
-        for engine in ("compiled", "batched"):
+        for engine in ENGINES:
+            if engine == "batched" and name == "large" and recorded:
+                continue  # (minutes; the batched engine's figure at this size is unrecorded)
             row = _case(name, preset, overrides, recorded, engine, teachers)
             rows.append(row)
             print(
-                f"{name:>20} {engine:>8} {'recorded' if recorded else 'unrecorded':>10}: "
+                f"{name:>20} {engine:>14} {'recorded' if recorded else 'unrecorded':>10}: "
                 f"{row['robots']:>5} robots x {row['ticks']:>6} ticks in "
                 f"{row['wall_seconds']:8.2f} s (+{row['setup_seconds']:.2f} s setup) = "
                 f"{row['robot_ticks_per_s']:>10,} robot-ticks/s, {row['us_per_tick']:>9,.1f} "
@@ -245,10 +295,12 @@ def main(argv: list[str]) -> None:
                 flush=True,
             )
     summary: dict[str, Any] = {}
-    for engine in ("compiled", "batched"):
+    for engine in ENGINES:
         by = {(r["case"], r["recorded"]): r for r in rows if r["engine"] == engine}
         plain, recorded = by[("paper-static", False)], by[("paper-static", True)]
         summary[engine] = {
+            "paper_static_robot_ticks_per_s": plain["robot_ticks_per_s"],
+            "paper_static_seconds": plain["wall_seconds"],
             "paper_static_recorded_robot_ticks_per_s": recorded["robot_ticks_per_s"],
             "paper_static_recorded_seconds": recorded["wall_seconds"],
             "recording_overhead": round(recorded["wall_seconds"] / plain["wall_seconds"] - 1, 3),
@@ -257,16 +309,27 @@ def main(argv: list[str]) -> None:
                 "robot_ticks_per_s"
             ],
             "large_robot_ticks_per_s": by[("large", False)]["robot_ticks_per_s"],
-            "large_recorded_robot_ticks_per_s": by[("large", True)]["robot_ticks_per_s"],
             "large_plan_seconds_per_episode": by[("large", False)]["plan_seconds_per_episode"],
             "large_plan_share_of_episodes": by[("large", False)]["plan_share_of_episodes"],
             "large_plan_seconds_max": by[("large", False)]["plan_seconds_max"],
+            "rescue_q_robot_ticks_per_s": by[("rescue-q", False)]["robot_ticks_per_s"],
         }
+        if ("large", True) in by:
+            summary[engine]["large_recorded_robot_ticks_per_s"] = by[("large", True)][
+                "robot_ticks_per_s"
+            ]
     summary["speedup_paper_static_recorded"] = round(
         summary["batched"]["paper_static_recorded_seconds"]
         / summary["compiled"]["paper_static_recorded_seconds"],
         2,
     )
+    original = _original("--original" in argv)
+    summary.update(original)
+    scale = 1.0 if not quick else 10 / 100  # (--quick: 10 of the 100 episodes)
+    for key in ("paper_static_seconds", "paper_static_recorded_seconds"):
+        summary[f"speedup_vs_original_{key.removesuffix('_seconds')}"] = round(
+            original["original_seconds"] * scale / summary["compiled"][key], 1
+        )
     summary.update(_cli_times())
     summary["python_calls"] = [python_calls_per_tick(recorded=r) for r in (False, True)]
     print(json.dumps({"benchmark": "simulate", "quick": quick, "summary": summary, "cases": rows}))

@@ -15,14 +15,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from edlc._jit import JIT
 from edlc.experiment import RunConfig, run, segments
 from edlc.experiment.loop import Simulation
 from edlc.experiment.segments import why_not_segments
 from edlc.experiment.snapshot import capture_npz
 from edlc.sim.scenario import load_scenario
 
-pytestmark = pytest.mark.skipif(not JIT, reason="segments run on the compiled kernels")
 
 
 def _played(config: RunConfig, segments: bool) -> Simulation:

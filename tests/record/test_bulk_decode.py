@@ -285,3 +285,39 @@ def test_many_strings_of_one_length_decode_as_protobuf_reads_them(names: list[st
     columns = _bulk.decode_columns(_batch(payloads), S.EpisodeSummary.DESCRIPTOR)
     assert columns is not None
     assert columns.strings("teacher").tolist() == names
+
+
+def _small_run(path: Any, compression: str) -> None:
+    from edlc.record import Recorder
+
+    rng = np.random.default_rng(1)
+    with Recorder(path, dt_ns=10, chunk_size=600, compression=compression, seed=1) as rec:
+        for t in range(30):
+            rec.swarm_state(t, episode=t // 10, node=rng.integers(0, 9, 4).astype(np.int32),
+                            target=np.zeros(4, np.int32), carrying=rng.random(4) < 0.5,
+                            teacher=np.full(4, -1, np.int32), reward=rng.normal(size=4),
+                            activity=np.ones(4, np.int32))  # fmt: skip
+            rec.poses(t, rng.random(4), rng.random(4))
+            if t % 7 == 6:
+                rec.log(t, f"tick {t}")
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+@pytest.mark.parametrize("window", [(None, None), (5, 17)])
+def test_a_bulk_scan_reads_the_messages_mcap_reads(
+    tmp_path: Any, compression: str, window: tuple[int | None, int | None]
+) -> None:
+    from edlc.record.scan import scan
+
+    path = tmp_path / "run.mcap"
+    _small_run(path, compression)
+    start, end = window
+    for topics in (None, {"/swarm/state", "/log"}):
+        slow = scan(path, topics, start, end)
+        fast = scan(path, topics, start, end, bulk=True)
+        assert fast.batches is not None and not fast.messages
+        assert fast.stray_messages == slow.stray_messages and not fast.damaged_chunks
+        for channel, batch in fast.batches.items():
+            want = [m for m in slow.messages if m.channel_id == channel]
+            assert list(batch) == want
+        assert sum(len(b) for b in fast.batches.values()) == len(slow.messages)

@@ -2,7 +2,10 @@
 
 ``read_run`` reads the records once (only the selected topics and ticks; a complete file through
 its summary and chunk index, a crashed or truncated one by a tolerant streaming read) and decodes
-each topic into DataFrames on first access of :meth:`Run.frame`.
+each topic into DataFrames on first access of :meth:`Run.frame`. The messages of a topic are kept
+as one :class:`~edlc.record._columns.MessageBatch` and decoded all at once by compiled kernels
+(:mod:`edlc.record._bulk`); whatever they do not read exactly as protobuf does is parsed message
+by message, so the frames are the same either way.
 """
 
 from __future__ import annotations

@@ -8,19 +8,43 @@ failure events counted per deciding teacher.
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numpy as np
 
 from edlc._jit import njit
 from edlc.codes import RewardKind
 
-__all__ = ["tally_tick"]
+__all__ = ["Tallies", "tally_tick"]
 
 _DROPOFF, _FAILURE = int(RewardKind.DROPOFF), int(RewardKind.FAILURE)
 
+Array = np.ndarray[Any, Any]
+
+
+class Tallies(NamedTuple):
+    """The episode's tallies per deciding teacher (:class:`~edlc.experiment.parts.Swarm`).
+
+    Indexed by the deciding teacher's local index + 1 (0: no teacher yet), ``(T + 1,)``.
+    """
+
+    ep_reward: Array
+    """float64 the episode's reward per deciding teacher (updated)."""
+    ep_deliveries: Array
+    """int64 its drop-offs per deciding teacher (updated)."""
+    ep_failures: Array
+    """int64 its failures per deciding teacher (updated)."""
+    sums: Array
+    """Scratch: float64 the tick's reward per deciding teacher."""
+    deciding: Array
+    """Output: ``(N,)`` each robot's deciding teacher (local index, -1: none)."""
+
 
 @njit
-def _tally(teacher, target, reward, ev_robot, ev_kind, ep_reward, ep_deliveries, ep_failures,
-           deciding, sums):  # fmt: skip
+def _tally(teacher, target, reward, events, tallies):
+    """Add one tick to ``tallies`` (:class:`Tallies`); ``events``: ``(robot, kind)`` columns."""
+    ev_robot, ev_kind = events
+    ep_reward, ep_deliveries, ep_failures, sums, deciding = tallies
     for b in range(sums.size):
         sums[b] = 0.0
     for i in range(target.size):
@@ -59,6 +83,8 @@ def tally_tick(  # noqa: D417 (arguments described in groups)
         sums: float64 ``(T + 1,)`` scratch.
     """
     deciding = np.empty(target.size, teacher.dtype)
-    _tally(teacher, target, reward, ev_robot, ev_kind, ep_reward, ep_deliveries, ep_failures,
-           deciding, sums)  # fmt: skip
+    _tally(
+        teacher, target, reward, (ev_robot, ev_kind),
+        (ep_reward, ep_deliveries, ep_failures, sums, deciding),
+    )  # fmt: skip
     return deciding

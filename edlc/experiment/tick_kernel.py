@@ -37,10 +37,15 @@ import numpy as np
 
 from edlc._jit import njit
 from edlc.codes import Activity, MessageKind
-from edlc.experiment.tally import _tally
+from edlc.experiment.tally import Tallies, _tally
 from edlc.sim.rescue import structs as S
 from edlc.sim.rescue.kernels import _rescue_tick
 from edlc.teachers.school_kernels import (
+    Follows,
+    Observations,
+    OfferColumns,
+    Reports,
+    Trust,
     advert_numbers,
     advert_rate,
     choose_offers,
@@ -184,14 +189,22 @@ class TickRecords(NamedTuple):
     log_start: Array
 
 
-class Tallies(NamedTuple):
-    """The episode's tallies per deciding teacher (:class:`~edlc.experiment.parts.Swarm`)."""
+@njit(inline="always")
+def _trust(school):
+    """The school's :class:`~edlc.teachers.school_kernels.Trust`."""
+    return Trust(
+        school.trust, school.baseline, school.used, school.promised, school.last_delivery,
+        school.trust_lo, school.trust_hi, school.baseline_rate,
+    )  # fmt: skip
 
-    ep_reward: Array
-    ep_deliveries: Array
-    ep_failures: Array
-    sums: Array
-    deciding: Array
+
+@njit(inline="always")
+def _offer_columns(school):
+    """The school's :class:`~edlc.teachers.school_kernels.OfferColumns`."""
+    return OfferColumns(
+        school.offer_robot, school.offer_teacher, school.offer_groups, school.offer_accepted,
+        school.offer_entries,
+    )  # fmt: skip
 
 
 @njit(inline="always")
@@ -250,9 +263,9 @@ def _hand_in(n_home, robots, samples, school, log):
         return
     log.fill[0] = w
     note_reports(
-        visitors[:n_home], log.robot[start:w], log.owner[start:w], robots.teacher, robots.plan,
-        school.promises, school.used, school.promised, school.report_all, school.where, reports,
-        school.owned,
+        visitors[:n_home], log.robot[start:w], log.owner[start:w],
+        Follows(robots.teacher, robots.plan, school.source), school.promises, _trust(school),
+        school.report_all, Reports(school.where, reports, school.owned),
     )  # fmt: skip
 
 
@@ -270,26 +283,28 @@ def _offers(n_home, robots, plans, school, terms):
         terms.rates[t] = rate if (rate != rate or rate > school.min_rate) else school.min_rate
     if n_t == 1:
         terms.rates[0] = 1.0
+    follows = Follows(robots.teacher, robots.plan, school.source)
+    offers = _offer_columns(school)
     n = choose_offers(
-        school.visitors[:n_home], school.u, school.trust, terms.rates, school.source,
-        school.current, robots.teacher, school.crossover, school.offer_robot,
-        school.offer_teacher, school.offer_groups, school.offer_accepted,
+        school.visitors[:n_home], school.u, school.trust, terms.rates, follows, school.current,
+        school.crossover, offers,
     )  # fmt: skip
     if n == 0:
         return 0
     _, n_targets, n_nodes = plans.tables.shape
-    take_as_sent(
-        n, school.offer_robot, school.offer_teacher, school.offer_groups, school.offer_accepted,
-        school.current, n_targets, n_nodes, robots.plan, robots.teacher, school.source,
-        school.offer_entries,
-    )  # fmt: skip
+    take_as_sent(n, offers, school.current, n_targets, n_nodes, follows)
     tally_offers(n, school.offer_teacher, school.offer_accepted, school.offered, school.accepted)
     return n
 
 
 @njit(inline="always")
-def _message(records, m, kind, robot, teacher, samples, entries, accepted, reward, epsilon,
-             groups):  # fmt: skip
+def _message(records, m, row):
+    """Write message ``m`` of the records; return ``m + 1``.
+
+    ``row``: ``(kind, robot, teacher, samples, entries, accepted, expected_reward, epsilon,
+    groups)``.
+    """
+    kind, robot, teacher, samples, entries, accepted, reward, epsilon, groups = row
     records.msg_kind[m] = kind
     records.msg_robot[m] = robot
     records.msg_teacher[m] = teacher
@@ -311,13 +326,14 @@ def _log_visit(n_home, n_offers, school, terms, plans, records, m):
         r = visitors[p]
         for t in range(reports.shape[1]):
             if reports[p, t] != 0:
-                m = _message(records, m, _REPORT, r, t, reports[p, t], 0, False, 0.0, 0.0, 0)
+                m = _message(records, m, (_REPORT, r, t, reports[p, t], 0, False, 0.0, 0.0, 0))
         while j < n_offers and school.offer_robot[j] == r:
             t, groups = school.offer_teacher[j], school.offer_groups[j]
-            m = _message(records, m, _REQUEST, r, t, 0, 0, False, 0.0, 0.0, groups)
+            m = _message(records, m, (_REQUEST, r, t, 0, 0, False, 0.0, 0.0, groups))
             m = _message(
-                records, m, _PLAN, r, t, 0, school.offer_entries[j], school.offer_accepted[j],
-                terms.expected_reward[t], plans.live_epsilon[t], groups,
+                records, m,
+                (_PLAN, r, t, 0, school.offer_entries[j], school.offer_accepted[j],
+                 terms.expected_reward[t], plans.live_epsilon[t], groups),
             )  # fmt: skip
             j += 1
     return m
@@ -395,14 +411,13 @@ def _run_ticks(span, rngs, tree, school, terms, log, tallies, records):
         if n_dropped:
             school.n_obs[0] = deliver(
                 scratch.dropped[:n_dropped], robots.delivered, robots.damage, tick,
-                school.last_delivery, school.trust, school.baseline, school.used,
-                school.promised, school.trust_lo, school.trust_hi, school.baseline_rate,
-                school.obs_robot, school.obs_teacher, school.obs_damage, school.obs_ticks,
+                _trust(school),
+                Observations(school.obs_robot, school.obs_teacher, school.obs_damage,
+                             school.obs_ticks),
             )  # fmt: skip
         _tally(
-            robots.teacher, robots.target, robots.reward, events.robot[:n_ev],
-            events.kind[:n_ev], tallies.ep_reward, tallies.ep_deliveries, tallies.ep_failures,
-            tallies.deciding, tallies.sums,
+            robots.teacher, robots.target, robots.reward,
+            (events.robot[:n_ev], events.kind[:n_ev]), tallies,
         )  # fmt: skip
         if records.recording:
             _record_rows(k, robots, events, n_ev, tallies, records)

@@ -66,6 +66,10 @@ class Offers:
             for mask in range(1 << GROUPS)
         ]
 
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """The kernels' :class:`~edlc.teachers.school_kernels.OfferColumns`, as a plain tuple."""
+        return (self.robot, self.teacher, self.groups, self.accepted, self.entries)
+
 
 def adverts(teachers: Sequence[Any]) -> list[Advert] | None:
     """Every teacher's advertisement now; ``None`` with a single teacher (nothing to choose)."""
@@ -87,10 +91,10 @@ def choose(
     The offers are written in robot order (then by the first group asked), each accepted with
     probability ``min(1, trust)`` (always with one teacher). Returns their number.
     """
+    arrays = visit.arrays
     offers.n = choose_offers(
-        visit.robots, state.u, state.trust, weights, state.source, state.current,
-        visit.arrays.teacher, crossover, offers.robot, offers.teacher, offers.groups,
-        offers.accepted,
+        visit.robots, state.u, state.trust, weights, (arrays.teacher, arrays.plan, state.source),
+        state.current, crossover, offers.columns(),
     )  # fmt: skip
     return offers.n
 
@@ -144,8 +148,8 @@ def _take_as_sent(offers: Offers, visit: Visit, state: SchoolState, book: PlanBo
     arrays = visit.arrays
     _, n_targets, n_nodes = book.tables.shape  # (every slot's table has the graph's shape)
     take_as_sent(
-        offers.n, offers.robot, offers.teacher, offers.groups, offers.accepted, state.current,
-        n_targets, n_nodes, arrays.plan, arrays.teacher, state.source, offers.entries,
+        offers.n, offers.columns(), state.current, n_targets, n_nodes,
+        (arrays.teacher, arrays.plan, state.source),
     )  # fmt: skip
     offers.corrupted[: offers.n] = 0
     offers.dropped[: offers.n] = 0

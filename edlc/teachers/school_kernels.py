@@ -20,6 +20,7 @@ exactly, everywhere.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -27,6 +28,11 @@ from edlc import portable_math
 from edlc._jit import njit
 
 __all__ = [
+    "Follows",
+    "Observations",
+    "OfferColumns",
+    "Reports",
+    "Trust",
     "advert_numbers",
     "choose_offers",
     "deliver",
@@ -45,6 +51,84 @@ PRIOR_DELIVERIES = 5.0
 """How many reported deliveries the prior (plan and exploration) is worth."""
 MAX_EPSILON = 0.9
 """The exploration rate an advertisement counts at most."""
+
+Array = np.ndarray[Any, Any]
+
+
+class Trust(NamedTuple):
+    """The students' trust in their teachers and what judges it, for ``N`` students, ``T`` teachers.
+
+    :func:`note_reports` notes the teachers followed (``used``, ``promised``); :func:`deliver`
+    judges them and updates the rest.
+    """
+
+    trust: Array
+    """float64 ``(N, T)`` each student's trust in each teacher."""
+    baseline: Array
+    """float64 ``(N,)`` running mean of each student's log factors (``nan``: none yet)."""
+    used: Array
+    """bool ``(N, T)`` the teachers each student followed since its last delivery."""
+    promised: Array
+    """float64 ``(N, T, 2)`` what they promised for one delivery: (reward, damage)."""
+    last_delivery: Array
+    """int64 ``(N,)`` tick of each student's last delivery."""
+    lo: float
+    """The trust range's floor."""
+    hi: float
+    """The trust range's ceiling."""
+    rate: float
+    """Rate of the baseline's running mean."""
+
+
+class Observations(NamedTuple):
+    """What to tell each followed teacher of a delivery, as columns (room for ``N * T`` rows)."""
+
+    robot: Array
+    """int64 the delivering robot."""
+    teacher: Array
+    """int64 the teacher it followed."""
+    damage: Array
+    """float64 its movement cost since its last delivery."""
+    ticks: Array
+    """int64 the ticks since its last delivery."""
+
+
+class Follows(NamedTuple):
+    """Whose plans each student's decision groups follow: int32 ``(N, GROUPS)`` arrays."""
+
+    teacher: Array
+    """The teacher whose plan each group follows (-1: none)."""
+    plan: Array
+    """The plan slot each group follows (-1: none)."""
+    source: Array
+    """The teacher's slot each group's copy came from (-1: none)."""
+
+
+class OfferColumns(NamedTuple):
+    """The plan offers of a visit as columns (room for every student's)."""
+
+    robot: Array
+    """int64 the student offered a plan."""
+    teacher: Array
+    """int64 the teacher offering it."""
+    groups: Array
+    """int64 bit mask of the decision groups asked for."""
+    accepted: Array
+    """bool whether the student takes it."""
+    entries: Array
+    """int64 the table entries the plan message carries (its groups' rows times nodes)."""
+
+
+class Reports(NamedTuple):
+    """A visit's counts of samples reported, and their scratch."""
+
+    where: Array
+    """Scratch: int64 ``(N,)`` all -1 (a robot's position among the visitors; left all -1)."""
+    reports: Array
+    """int64 ``(len(robots), T)`` how many samples each visitor reports to each teacher."""
+    owned: Array
+    """int64 ``(T,)`` how many of the samples go to each teacher."""
+
 
 _INV_LN2 = portable_math._INV_LN2
 _LN2_HI = portable_math._LN2_HI
@@ -114,20 +198,7 @@ def pick_teacher(trust_row, rates, u):
 
 
 @njit
-def note_reports(  # noqa: D417 - arguments described in groups
-    robots,
-    s_robot,
-    owner,
-    teacher,
-    plan,
-    promises,
-    used,
-    promised,
-    report_all,
-    where,
-    reports,
-    owned,
-):
+def note_reports(robots, s_robot, owner, follows, promises, trust_state, report_all, counts):
     """Note whose decisions the handed-in samples followed; count each visitor's reports.
 
     For each sample whose move followed teacher ``t``: the student used ``t`` since its last
@@ -137,15 +208,18 @@ def note_reports(  # noqa: D417 - arguments described in groups
 
     Args:
         robots: int64 the visiting robots, in order.
-        s_robot, owner: int32 each sample's robot and the teacher whose decision it followed.
-        teacher, plan: int32 ``(N, GROUPS)`` whose plan each group follows, and its slot.
+        s_robot: int32 each sample's robot.
+        owner: int32 the teacher whose decision each sample followed.
+        follows: :class:`Follows` (``teacher`` and ``plan`` are read).
         promises: float64 ``(P, 2)`` each slot's promised (reward, damage).
-        used, promised: The students' teachers followed and their promises (updated).
+        trust_state: :class:`Trust` (``used`` and ``promised`` are updated).
         report_all: Every sample goes to every teacher.
-        where: int64 ``(N,)`` all -1 (scratch; left all -1).
-        reports: int64 ``(len(robots), T)`` zeros; the counts are added here.
-        owned: int64 ``(T,)`` output: how many of the samples go to each teacher.
+        counts: :class:`Reports` (``where`` all -1, ``reports`` zeros: the counts are added;
+            ``owned`` is written).
     """
+    teacher, plan, _ = follows
+    _, _, used, promised, _, _, _, _ = trust_state
+    where, reports, owned = counts
     n_t = reports.shape[1]
     for u in range(n_t):
         owned[u] = s_robot.size if report_all else 0
@@ -175,20 +249,7 @@ def note_reports(  # noqa: D417 - arguments described in groups
 
 
 @njit
-def choose_offers(  # noqa: D417 - arguments described in groups
-    robots,
-    u,
-    trust,
-    rates,
-    source,
-    current,
-    teacher,
-    crossover,
-    out_robot,
-    out_teacher,
-    out_groups,
-    out_accepted,
-):
+def choose_offers(robots, u, trust, rates, follows, current, crossover, offers):
     """The plan offers of the visiting students, in robot order (then by the first group asked).
 
     Args:
@@ -197,16 +258,17 @@ def choose_offers(  # noqa: D417 - arguments described in groups
             ``1 + g``: the choice for group ``g``; without crossover row 1 chooses for all).
         trust: float64 ``(N, T)`` the students' trust.
         rates: float64 ``(T,)`` each teacher's advertised rate per tick, floored at the minimum.
-        source: int32 ``(N, GROUPS)`` the plan slot each group's copy came from.
+        follows: :class:`Follows` (``teacher`` and ``source`` are read).
         current: int32 ``(T,)`` each teacher's current plan slot.
-        teacher: int32 ``(N, GROUPS)`` whose plan each group follows.
         crossover: Choose a teacher per decision group.
-        out_robot, out_teacher, out_groups, out_accepted: The offers (robot, teacher, bit mask of
-            the groups asked for, accepted); room for ``robots.size * GROUPS`` of them.
+        offers: :class:`OfferColumns`: the offers' ``robot``, ``teacher``, ``groups`` and
+            ``accepted`` are written (room for ``robots.size * GROUPS`` of them).
 
     Returns:
         The number of offers written.
     """
+    teacher, _, source = follows
+    out_robot, out_teacher, out_groups, out_accepted, _ = offers
     groups = source.shape[1]
     single = rates.size == 1
     picks = np.empty(groups, np.int64)
@@ -236,44 +298,24 @@ def choose_offers(  # noqa: D417 - arguments described in groups
 
 
 @njit
-def deliver(  # noqa: D417 - arguments described in groups
-    robots,
-    delivered,
-    damage,
-    tick,
-    last_delivery,
-    trust,
-    baseline,
-    used,
-    promised,
-    lo,
-    hi,
-    rate,
-    obs_robot,
-    obs_teacher,
-    obs_damage,
-    obs_ticks,
-):
+def deliver(robots, delivered, damage, tick, trust_state, observations):
     """Judge the teachers each delivering student followed; reset its tallies.
 
     Args:
         robots: int64 the delivering robots, in order.
-        delivered, damage: float64 ``(N,)`` reward and movement cost since the last delivery
-            (reset to 0 here).
+        delivered: float64 ``(N,)`` reward since the last delivery (reset to 0 here).
+        damage: float64 ``(N,)`` movement cost since the last delivery (reset to 0 here).
         tick: The tick now.
-        last_delivery: int64 ``(N,)`` tick of each student's last delivery (updated).
-        trust: float64 ``(N, T)`` (updated, then divided by each row's maximum).
-        baseline: float64 ``(N,)`` running mean of each student's log factors (``nan``: none yet).
-        used: bool ``(N, T)`` teachers followed since the last delivery (cleared).
-        promised: float64 ``(N, T, 2)`` their promised (reward, damage) per delivery.
-        lo, hi: The trust range.
-        rate: Rate of the baseline's running mean.
-        obs_robot, obs_teacher, obs_damage, obs_ticks: What to tell each followed teacher (room
-            for ``robots.size * T`` rows).
+        trust_state: :class:`Trust`: ``trust`` is updated (then divided by each row's maximum),
+            ``baseline`` and ``last_delivery`` updated, ``used`` cleared.
+        observations: :class:`Observations`: what to tell each followed teacher (room for
+            ``robots.size * T`` rows).
 
     Returns:
         The number of observations written.
     """
+    trust, baseline, used, promised, last_delivery, lo, hi, rate = trust_state
+    obs_robot, obs_teacher, obs_damage, obs_ticks = observations
     n_t = trust.shape[1]
     n = 0
     for i in range(robots.size):
@@ -367,21 +409,20 @@ def advert_rate(expected_reward, expected_ticks):
 
 
 @njit
-def take_as_sent(  # noqa: D417 - arguments described in groups
-    n, robot, teacher, groups, accepted, current, n_targets, n_nodes, plan, follows, source,
-    entries,
-):  # fmt: skip
+def take_as_sent(n, offers, current, n_targets, n_nodes, follows):
     """The accepted offers over a perfect channel: each student takes the teacher's current slot.
 
     Args:
-        n: The number of offers; ``robot``, ``teacher``, ``groups`` (bit mask of the groups asked
-            for) and ``accepted`` are their columns.
+        n: The number of offers.
+        offers: :class:`OfferColumns` (``entries`` is written: the table entries each offer
+            carried, its groups' rows times nodes).
         current: int32 ``(T,)`` each teacher's current plan slot.
-        n_targets, n_nodes: The plans' table shape (all slots share it).
-        plan, follows, source: int32 ``(N, GROUPS)`` the students' slots, the teachers they
-            follow and where each copy came from (updated where accepted).
-        entries: Output: the table entries each offer carried (its groups' rows times nodes).
+        n_targets: The plans' targets (the rows of a table: all slots share its shape).
+        n_nodes: The plans' nodes (a table's columns).
+        follows: :class:`Follows` (updated where accepted).
     """
+    robot, teacher, groups, accepted, entries = offers
+    plan_teacher, plan, source = follows
     for j in range(n):
         r, t, mask = robot[j], teacher[j], groups[j]
         slot = current[t]
@@ -392,7 +433,7 @@ def take_as_sent(  # noqa: D417 - arguments described in groups
             rows += 1 if g == 0 else n_targets - 1
             if accepted[j]:
                 plan[r, g] = slot
-                follows[r, g] = t
+                plan_teacher[r, g] = t
                 source[r, g] = slot
         entries[j] = rows * n_nodes
 

@@ -95,7 +95,17 @@ class SchoolState:
     owned: np.ndarray
     """Scratch: int64 ``(T,)`` samples per teacher of a visit."""
     obs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-    """Scratch: room for the observations of a tick's deliveries (robot, teacher, damage, ticks)."""
+    """Scratch: room for the observations of a tick's deliveries (robot, teacher, damage, ticks:
+    :class:`~edlc.teachers.school_kernels.Observations`, as a plain tuple)."""
+
+    def trust_state(self) -> tuple[Any, ...]:
+        """The kernels' :class:`~edlc.teachers.school_kernels.Trust`, as a plain tuple.
+
+        (A tuple display, not the NamedTuple: numba types a plain tuple in C, at every visit.)
+        """
+        lo, hi = TRUST_RANGE
+        return (self.trust, self.baseline, self.used, self.promised, self.last_delivery, lo, hi,
+                BASELINE_RATE)  # fmt: skip
 
     @classmethod
     def empty(cls, n_students: int, n_teachers: int, base_trust: float) -> SchoolState:
@@ -144,8 +154,9 @@ def hand_in(
     if not len(samples):
         return reports, handed
     note_reports(
-        robots, samples.robot, np.asarray(owner, np.int32), arrays.teacher, arrays.plan,
-        book.promises, state.used, state.promised, report_all, state.where, reports, state.owned,
+        robots, samples.robot, np.asarray(owner, np.int32),
+        (arrays.teacher, arrays.plan, state.source), book.promises, state.trust_state(),
+        report_all, (state.where, reports, state.owned),
     )  # fmt: skip
     for t, (teacher, count) in enumerate(zip(teachers, state.owned.tolist(), strict=True)):
         if count == 0:
@@ -163,11 +174,9 @@ def deliveries(state: SchoolState, robots: np.ndarray, arrays: SwarmArrays, tick
     """
     if robots.size == 0:
         return
-    lo, hi = TRUST_RANGE
     n = deliver(
-        np.asarray(robots, np.int64), arrays.delivered, arrays.damage, tick, state.last_delivery,
-        state.trust, state.baseline, state.used, state.promised, lo, hi, BASELINE_RATE,
-        *state.obs,
+        np.asarray(robots, np.int64), arrays.delivered, arrays.damage, tick, state.trust_state(),
+        state.obs,
     )  # fmt: skip
     if n:
         state.observed.extend(zip(*(column[:n].tolist() for column in state.obs), strict=True))

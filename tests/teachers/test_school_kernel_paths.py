@@ -64,9 +64,14 @@ def test_note_reports_follows_its_rule(seed: int, n_t: int, n: int, report_all: 
     where = np.full(n, -1, np.int64)
     reports = np.zeros((robots.size, n_t), np.int64)
     owned = np.full(n_t, 99, np.int64)  # (overwritten)
+    trust = sk.Trust(
+        np.ones((n, n_t)), np.full(n, np.nan), used, promised, np.zeros(n, np.int64),
+        *TRUST_RANGE, BASELINE_RATE,
+    )  # fmt: skip
+    follows = sk.Follows(teacher, plan, np.full_like(plan, -1))
     sk.note_reports(
-        robots, s_robot, owner, teacher, plan, promises, used, promised, report_all, where,
-        reports, owned,
+        robots, s_robot, owner, follows, promises, trust, report_all,
+        sk.Reports(where, reports, owned),
     )  # fmt: skip
     np.testing.assert_array_equal(reports, want_reports)
     np.testing.assert_array_equal(owned, want_owned)
@@ -112,10 +117,11 @@ def test_deliver_leaves_an_all_zero_trust_row_as_it_is() -> None:
                          *(spec[k] for k in columns[2:]))  # fmt: skip
     obs = (np.zeros(n * n_t, np.int64), np.zeros(n * n_t, np.int64), np.zeros(n * n_t),
            np.zeros(n * n_t, np.int64))  # fmt: skip
-    got = sk.deliver(
-        robots, state["delivered"], state["damage"], 60, state["last"], state["trust"],
-        state["baseline"], state["used"], state["promised"], *TRUST_RANGE, BASELINE_RATE, *obs,
+    trust = sk.Trust(
+        state["trust"], state["baseline"], state["used"], state["promised"], state["last"],
+        *TRUST_RANGE, BASELINE_RATE,
     )  # fmt: skip
+    got = sk.deliver(robots, state["delivered"], state["damage"], 60, trust, sk.Observations(*obs))
     assert list(zip(*(o[:got].tolist() for o in obs), strict=True)) == want == [(1, 0, 2.0, 55)]
     for key, value in state.items():
         np.testing.assert_array_equal(value, spec[key], err_msg=key)

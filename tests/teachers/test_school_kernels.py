@@ -92,10 +92,11 @@ def test_deliver_applies_the_trust_rule_exactly(seed: int, n_t: int, n: int) -> 
         np.zeros(room),
         np.zeros(room, np.int64),
     )
-    got = sk.deliver(
-        robots, state["delivered"], state["damage"], 60, state["last"], state["trust"],
-        state["baseline"], state["used"], state["promised"], *TRUST_RANGE, BASELINE_RATE, *obs,
+    trust = sk.Trust(
+        state["trust"], state["baseline"], state["used"], state["promised"], state["last"],
+        *TRUST_RANGE, BASELINE_RATE,
     )  # fmt: skip
+    got = sk.deliver(robots, state["delivered"], state["damage"], 60, trust, sk.Observations(*obs))
     assert list(zip(*(o[:got].tolist() for o in obs), strict=True)) == want
     for key, value in state.items():
         np.testing.assert_array_equal(value, spec[key], err_msg=key)
@@ -140,9 +141,9 @@ def test_choose_offers_follows_the_choice_rule(
     room = 2 * n
     buf = (np.zeros(room, np.int64), np.zeros(room, np.int64), np.zeros(room, np.int64))
     accepted = np.zeros(room, np.bool_)
-    got = sk.choose_offers(
-        robots, u, trust, rates, source, current, teacher, crossover, *buf, accepted
-    )
+    follows = sk.Follows(teacher, np.full_like(teacher, -1), source)
+    offers = sk.OfferColumns(*buf, accepted, np.zeros(room, np.int64))
+    got = sk.choose_offers(robots, u, trust, rates, follows, current, crossover, offers)
     rows = list(zip(*(b[:got].tolist() for b in (*buf, accepted)), strict=True))
     assert rows == want
 

@@ -201,9 +201,10 @@ class SampleBuffer:
         out = Samples.allocate(total)
         teacher = np.empty(total, np.int32)
         _take_rows(
-            robots, self.count, self.tick, self.src, self.dst, self.cost, self.failed,
-            self.teacher, out.tick, out.src, out.dst, out.cost, out.failed, out.robot, teacher,
-        )  # fmt: skip
+            robots,
+            (self.count, self.tick, self.src, self.dst, self.cost, self.failed, self.teacher),
+            (out.tick, out.src, out.dst, out.cost, out.failed, out.robot, teacher),
+        )
         return out, teacher
 
     def pending(self) -> int:
@@ -263,11 +264,15 @@ class TickEvents:
 
 
 @njit
-def _take_rows(
-    robots, count, tick, src, dst, cost, failed, teacher,
-    o_tick, o_src, o_dst, o_cost, o_failed, o_robot, o_teacher,
-):  # fmt: skip
-    """Copy the filled slots of ``robots``, robot by robot, and empty their buffers."""
+def _take_rows(robots, buffer_columns, out_columns):
+    """Copy the filled slots of ``robots``, robot by robot, and empty their buffers.
+
+    ``buffer_columns``: the buffer's ``(count, tick, src, dst, cost, failed, teacher)`` (the
+    fields of :class:`~edlc.sim.rescue.structs.SampleLog`); ``out_columns``: the samples'
+    ``(tick, src, dst, cost, failed, robot, teacher)``, one row per sample taken.
+    """
+    count, tick, src, dst, cost, failed, teacher = buffer_columns
+    o_tick, o_src, o_dst, o_cost, o_failed, o_robot, o_teacher = out_columns
     n = 0
     for r in robots:
         for j in range(count[r]):

@@ -22,7 +22,6 @@ from edlc.experiment.snapshot import capture_npz
 from edlc.sim.scenario import load_scenario
 
 
-
 def _played(config: RunConfig, segments: bool) -> Simulation:
     sim = Simulation(config)
     sim.segments = segments

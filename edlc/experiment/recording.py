@@ -170,10 +170,7 @@ class RunRecorder:
             rec.rewards(
                 tick, episode=episode, robot=step.robot, kind=step.kind, value=step.value, swarm=s
             )
-        if len(swarm.school.messages):
-            self._messages(swarm, tick, episode)
-        if swarm.school.handed:
-            self._samples(swarm, tick, episode)
+        self.tick_learning(swarm, tick, episode)
         if swarm.tracer is not None:
             node_id, agent, status, value = swarm.tracer.take()
             rec.xbt_trace(
@@ -186,6 +183,27 @@ class RunRecorder:
                 reward=value,
                 swarm=s,
             )
+
+    def tick_learning(self, swarm: Swarm, tick: int, episode: int) -> None:
+        """The tick's ``/messages`` and ``/samples`` of one swarm (its school's, if any)."""
+        if len(swarm.school.messages):
+            self._messages(swarm, tick, episode)
+        if swarm.school.handed:
+            self._samples(swarm, tick, episode)
+
+    def can_batch(self) -> bool:
+        """Whether many ticks may be written at once (:meth:`Recorder.emit_batch`).
+
+        Only into a plain :class:`~edlc.record.Recorder`: a subclass (a sweep's tap) may keep
+        what its per-tick methods see.
+        """
+        from edlc.record import Recorder
+
+        return type(self.rec) is Recorder
+
+    def target_nodes(self, target: np.ndarray) -> np.ndarray:
+        """The node of each target index (``-1``: none), as ``/swarm/state`` records them."""
+        return self._target_node(target)
 
     def _robot_address(self, robot: int) -> str:
         """``robot/<r>`` (made once per robot number)."""

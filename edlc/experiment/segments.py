@@ -33,6 +33,7 @@ from edlc.teachers.school_state import BASELINE_RATE, TRUST_RANGE
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.experiment.parts import Swarm
     from edlc.experiment.recording import RunRecorder
+    from edlc.record._topics import Entry
 
 __all__ = ["RECORD_ROWS", "RECORD_WINDOW", "TickSegments", "play_ticks", "segments_for",
            "why_not_segments"]  # fmt: skip
@@ -92,14 +93,45 @@ def play_ticks(
                 until = min(end, start + window)
                 for part in parts:
                     part.run(start, until)
-                for k in range(until - start):
-                    for part in parts:
-                        part.write(rec, start + k, k, episode)
+                if rec.can_batch() and all(part.swarm.tracer is None for part in parts):
+                    _write_batch(parts, rec, start, until - start, episode)
+                else:
+                    for k in range(until - start):
+                        for part in parts:
+                            part.write(rec, start + k, k, episode)
                 for part in parts:
                     part.learn()
         for part in parts:
             part.finish(tick, end)
         tick = end
+
+
+def _write_batch(
+    parts: list[TickSegments], rec: RunRecorder, first: int, n: int, episode: int
+) -> None:
+    """Write ticks ``first .. first + n - 1`` of every swarm, in the tick loop's order, at once.
+
+    Each swarm's state, poses and reward events are encoded for all the ticks in one compiled
+    call per topic (:meth:`~edlc.record.Recorder.tick_batch`); its messages and hand-ins, which
+    few ticks have, by the per-tick methods into :meth:`~edlc.record.Recorder.capture`; then
+    everything goes to the file in one :meth:`~edlc.record.Recorder.emit_batch`.
+    """
+    dense = [part.dense(rec, first, n, episode) for part in parts]
+    ends: list[int] = []
+    with rec.rec.capture() as captured:
+        for k in range(n):
+            for part in parts:
+                part.sparse(rec, first + k, k, episode)
+                ends.append(len(captured))
+    entries: list[Entry] = []
+    start = 0
+    for k in range(n):
+        for p in range(len(parts)):
+            entries += dense[p][k]
+            end = ends[k * len(parts) + p]
+            entries += captured[start:end]
+            start = end
+    rec.rec.emit_batch(entries)
 
 
 class TickSegments:
@@ -276,11 +308,41 @@ class TickSegments:
 
     def write(self, rec: RunRecorder, tick: int, k: int, episode: int) -> None:
         """Write tick ``tick`` (row ``k`` of the records) as :meth:`RunRecorder.tick` would."""
+        step = self._load_tick(k)
+        node, target, carrying, activity = (self._records[i][k] for i in (2, 3, 4, 5))
+        x, y, heading = self.swarm.world.positions_at(node)  # type: ignore[attr-defined]
+        rec.tick_of(self.swarm, step, tick, episode,
+                    (node, target, carrying, activity, x, y, heading))  # fmt: skip
+
+    def dense(self, rec: RunRecorder, first: int, n: int, episode: int) -> list[list[Entry]]:
+        """The state, poses and reward events of ticks ``first .. first + n - 1``, encoded."""
+        (_, _, node, target, carrying, activity, reward, deciding, ev_start, ev_robot, ev_kind,
+         ev_value) = self._records[:12]  # fmt: skip
+        swarm = self.swarm
+        x, y, _ = swarm.world.positions_at(node[:n])  # type: ignore[attr-defined]
+        return rec.rec.tick_batch(
+            np.arange(first, first + n, dtype=np.int64), episode=episode, swarm=swarm.index,
+            node=node[:n], target=rec.target_nodes(target[:n]), carrying=carrying[:n],
+            teacher=swarm.global_teacher[deciding[:n]], reward=reward[:n],
+            activity=activity[:n], x=x, y=y,
+            events=(ev_start[: n + 1], ev_robot, ev_kind, ev_value),
+        )  # fmt: skip
+
+    def sparse(self, rec: RunRecorder, tick: int, k: int, episode: int) -> None:
+        """Write tick ``tick``'s messages and hand-ins (row ``k``) as :meth:`RunRecorder.tick`."""
+        self._load_tick(k)
+        rec.tick_learning(self.swarm, tick, episode)
+
+    def _load_tick(self, k: int) -> Step:
+        """Row ``k`` of the records as the tick loop has it: its step; its messages and hand-ins.
+
+        The messages and hand-ins are set in the school (``messages``, ``handed``).
+        """
         swarm = self.swarm
         school = swarm.school
-        (_, _, node, target, carrying, activity, reward, deciding, ev_start, ev_robot, ev_kind,
-         ev_value, msg_start, kind, robot, teacher, entries, samples, accepted, expected,
-         epsilon, groups, log_start) = self._records  # fmt: skip
+        (_, _, _, _, _, _, reward, deciding, ev_start, ev_robot, ev_kind, ev_value, msg_start,
+         kind, robot, teacher, entries, samples, accepted, expected, epsilon, groups,
+         log_start) = self._records  # fmt: skip
         a, b = ev_start[k], ev_start[k + 1]
         local = deciding[k]
         step = Step(reward[k], local, swarm.global_teacher[local], ev_robot[a:b], ev_kind[a:b],
@@ -311,9 +373,7 @@ class TickSegments:
                     mine = owner == t
                     if mine.any():
                         school.handed.append((t, rows if mine.all() else rows.select(mine)))
-        x, y, heading = swarm.world.positions_at(node[k])  # type: ignore[attr-defined]
-        rec.tick_of(swarm, step, tick, episode,
-                    (node[k], target[k], carrying[k], activity[k], x, y, heading))  # fmt: skip
+        return step
 
     def _samples(self, a: int, b: int) -> Samples:
         """Rows ``a .. b - 1`` of the hand-in log as a sample batch (copies)."""

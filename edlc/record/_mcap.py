@@ -28,6 +28,7 @@ from collections.abc import Callable
 from io import BufferedWriter, BytesIO, RawIOBase
 from typing import IO, Any
 
+import numpy as np
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -52,6 +53,7 @@ __all__ = ["ChunkedWriter"]
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 """Opcode, record length, channel id, sequence, log time, publish time (then the data)."""
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
+_HEAD_BYTES = _MESSAGE_HEAD.size
 _INDEX_HEAD = struct.Struct("<BQHI")
 """Opcode, record length, channel id, byte length of the (log time, offset) pairs."""
 _CHUNK_HEAD = struct.Struct("<BQQQQI")
@@ -251,6 +253,94 @@ class ChunkedWriter:
         buffer.write(data)
         if buffer.tell() > self._chunk_size:
             self._close_chunk(self._background)
+
+    def add_messages(self, messages: list[tuple[int, int, Any, int, int]]) -> None:
+        """Add message records as :meth:`add_message` would one by one (the same bytes).
+
+        Args:
+            messages: ``(channel_id, log_time, data, publish_time, sequence)`` each, in order;
+                ``data`` any bytes-like object.
+        """
+        if not messages:
+            return
+        head, fixed, opcode = _MESSAGE_HEAD.pack, _MESSAGE_FIXED, Opcode.MESSAGE
+        parts: list[Any] = []
+        ends = np.empty(len(messages), np.int64)
+        channel_ids = np.empty(len(messages), np.int64)
+        log_times = np.empty(len(messages), np.int64)
+        total = 0
+        for j, (channel_id, log_time, data, publish_time, sequence) in enumerate(messages):
+            size = len(data)
+            parts.append(head(opcode, fixed + size, channel_id, sequence, log_time, publish_time))
+            parts.append(data)
+            total += _HEAD_BYTES + size
+            ends[j] = total
+            channel_ids[j] = channel_id
+            log_times[j] = log_time
+        self._add_records(memoryview(b"".join(parts)), ends, channel_ids, log_times)
+
+    def _add_records(
+        self,
+        records: memoryview,
+        ends: np.ndarray,
+        channel_ids: np.ndarray,
+        log_times: np.ndarray,
+    ) -> None:
+        """Message records one after the other (record ``i`` ends at ``ends[i]``), chunked.
+
+        As :meth:`add_message` chunks them: a chunk is closed after the record that takes it
+        past the chunk size.
+        """
+        lo, pos, n = 0, 0, len(ends)
+        while lo < n:
+            room = self._chunk_size - self._chunk.buffer.tell()
+            last = int(np.searchsorted(ends, pos + room, side="right"))  # first to end past it
+            hi = min(last + 1, n)
+            self._add_run(records, ends, channel_ids, log_times, lo, hi, pos)
+            pos, lo = int(ends[hi - 1]), hi
+            if last < n:
+                self._close_chunk(self._background)
+
+    def _add_run(
+        self,
+        records: memoryview,
+        ends: np.ndarray,
+        channel_ids: np.ndarray,
+        log_times: np.ndarray,
+        lo: int,
+        hi: int,
+        pos: int,
+    ) -> None:
+        """Records ``lo .. hi - 1`` (from ``pos`` in ``records``) into the current chunk."""
+        chunk = self._chunk
+        times = log_times[lo:hi]
+        channels = channel_ids[lo:hi]
+        starts = np.empty(hi - lo, np.int64)
+        starts[0] = pos
+        starts[1:] = ends[lo : hi - 1]
+        starts += chunk.buffer.tell() - pos
+        first, last = int(times.min()), int(times.max())
+        if first < self._start_time or not self._message_count:
+            self._start_time = first
+        self._end_time = max(self._end_time, last)
+        if first < chunk.start_time or not chunk.messages:
+            chunk.start_time = first
+        chunk.end_time = max(chunk.end_time, last)
+        ids, where, counts = np.unique(channels, return_index=True, return_counts=True)
+        message_counts = self._message_counts
+        for k in np.argsort(where, kind="stable").tolist():  # in the order of first appearance
+            channel_id, mine = int(ids[k]), channels == ids[k]
+            message_counts[channel_id] = message_counts.get(channel_id, 0) + int(counts[k])
+            pairs = np.empty((int(counts[k]), 2), np.int64)
+            pairs[:, 0] = times[mine]
+            pairs[:, 1] = starts[mine]
+            index = chunk.indexes.get(channel_id)
+            if index is None:
+                index = chunk.indexes[channel_id] = []
+            index += pairs.ravel().tolist()
+        self._message_count += hi - lo
+        chunk.messages += hi - lo
+        chunk.buffer.write(records[pos : int(ends[hi - 1])])
 
     def _write_pending(self, keep: int = 0) -> None:
         """Write what the background threads produced (before anything else is written).

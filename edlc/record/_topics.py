@@ -15,11 +15,27 @@ from typing import Any
 import numpy as np
 
 from edlc.record import schemas as S
-from edlc.record._foxglove import encode_log, encode_point_cloud
+from edlc.record._foxglove import (
+    POINT_DTYPE,
+    _template,
+    encode_log,
+    encode_point_cloud,
+    timestamp_bytes,
+)
 from edlc.record._wire import MessageEncoder
 from edlc.record.errors import InvalidRecordError
 
-__all__ = ["TopicWriters", "WriterBase"]
+__all__ = ["Entry", "TopicWriters", "WriterBase"]
+
+Entry = tuple[str, Any, int, Any, "int | None"]
+"""A message to write: ``(topic, message class, tick, payload bytes, episode or None)``, what
+:meth:`Recorder._emit` takes (:meth:`Recorder.emit_batch` writes many)."""
+
+_STATE_TAGS = np.array([0x08, 0x10, 0x18], np.uint8)  # tick, episode, swarm (varints)
+_STATE_FIELDS = np.array([0x22, 0x2A, 0x32, 0x3A, 0x42, 0x4A], np.uint8)  # node .. activity
+_REWARD_FIELDS = np.array([0x22, 0x2A, 0x32], np.uint8)  # robot, kind, value
+_POSE_FIELDS = np.array([0, 0x32], np.uint8)  # timestamp + the template (as is), the points
+_NO_SCALARS = np.zeros(0, np.uint8)
 
 _ENC = {cls: MessageEncoder(cls.DESCRIPTOR) for cls in (*S.OWN_SCHEMAS.values(), S.TeacherMessage)}
 _STATE = _ENC[S.SwarmState].positional(
@@ -54,6 +70,26 @@ def _codes(values: Any, enum: type[Any], what: str) -> np.ndarray:
         names = ", ".join(m.name.lower() for m in enum)
         bad = str(exc.args[0]).lower()
         raise InvalidRecordError(f"unknown {what} {bad!r} (known: {names})") from None
+
+
+def _encode(
+    scalars: np.ndarray,
+    scalar_tags: np.ndarray,
+    tags: np.ndarray,
+    fields: list[np.ndarray],
+    offsets: np.ndarray,
+    messages: int,
+) -> list[memoryview]:
+    """The payloads of ``messages`` messages (:func:`~edlc.record._bulk_write.encode_payloads`)."""
+    from edlc.record._bulk_write import encode_payloads, payload_bound
+
+    out = np.empty(payload_bound(messages, scalars.shape[1], fields), np.uint8)
+    ends = np.empty(messages, np.int64)
+    flat = tuple(f if f.flags.writeable else f.copy() for f in fields)  # (one array type)
+    encode_payloads(scalars, scalar_tags, tags, flat, offsets, out, ends)
+    view = memoryview(out.data)
+    starts = [0, *ends[:-1].tolist()]
+    return [view[a:b] for a, b in zip(starts, ends.tolist(), strict=True)]
 
 
 class WriterBase:
@@ -232,6 +268,91 @@ class TopicWriters(WriterBase):
         _same_length(("x", "y", "z"), (x, y, z))
         data = encode_point_cloud(int(tick) * self.dt_ns, x, y, z, frame_id)
         self._emit(topic or S.poses_topic(swarm), S.PointCloud, tick, data)
+
+    def tick_batch(  # noqa: D417 (the per-robot arrays described in groups)
+        self,
+        ticks: np.ndarray,
+        *,
+        episode: int,
+        swarm: int,
+        node: np.ndarray,
+        target: np.ndarray,
+        carrying: np.ndarray,
+        teacher: np.ndarray,
+        reward: np.ndarray,
+        activity: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        events: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    ) -> list[list[Entry]]:
+        """Encode, not write, the state, poses and reward events of a swarm over ``W`` ticks.
+
+        The messages of :meth:`swarm_state` (no positions: a graph world), :meth:`poses` and
+        :meth:`rewards` of each tick, their payloads encoded in one compiled call per topic, for
+        :meth:`~edlc.record.Recorder.emit_batch` (the same bytes as those methods).
+
+        Args:
+            ticks: int64 ``(W,)`` the ticks.
+            episode: Their episode.
+            swarm: The swarm's index.
+            node, target, carrying, teacher, reward, activity: ``(W, N)`` per tick and robot (as
+                :meth:`swarm_state` takes them).
+            x, y: ``(W, N)`` the robots' positions (the poses).
+            events: ``(start, robot, kind, value)``: tick ``k``'s reward events are
+                ``start[k] .. start[k + 1] - 1`` of the other three.
+
+        Returns:
+            Per tick, its messages in the order the per-tick methods write them.
+        """
+        w, n = node.shape
+        ticks = np.asarray(ticks, np.int64)
+        state_fields = [
+            np.ascontiguousarray(node, "<i4"), np.ascontiguousarray(target, "<i4"),
+            np.ascontiguousarray(carrying, np.bool_), np.ascontiguousarray(teacher, "<i4"),
+            np.ascontiguousarray(reward, "<f8"), np.ascontiguousarray(activity, "<i4"),
+        ]  # fmt: skip
+        flats = [f.reshape(-1).view(np.uint8) for f in state_fields]
+        offsets = np.stack([np.arange(w + 1, dtype=np.int64) * (f.size // w) for f in flats])
+        scalars = np.stack([ticks, np.full(w, episode), np.full(w, swarm)], axis=1)
+        states = _encode(scalars, _STATE_TAGS, _STATE_FIELDS, flats, offsets, w)
+        # poses: timestamp and template as is, then the float32 points (z = 0)
+        points = np.zeros((w, n, 3), POINT_DTYPE)
+        points[:, :, 0] = x
+        points[:, :, 1] = y
+        heads = [timestamp_bytes(int(t) * self.dt_ns) + _template("world") for t in ticks.tolist()]
+        head_offsets = np.zeros(w + 1, np.int64)
+        np.cumsum([len(h) for h in heads], out=head_offsets[1:])
+        flats = [np.frombuffer(b"".join(heads), np.uint8), points.reshape(-1).view(np.uint8)]
+        offsets = np.stack([head_offsets, np.arange(w + 1, dtype=np.int64) * (n * 12)])
+        poses = _encode(np.zeros((w, 0), np.int64), _NO_SCALARS, _POSE_FIELDS, flats, offsets, w)
+        # reward events: the ticks that have some
+        start, robot, kind, value = events
+        has = np.flatnonzero(np.diff(start) > 0)
+        rewards: list[Any] = []
+        if has.size:
+            lo, hi = start[has], start[has + 1]
+            taken = np.concatenate([np.arange(a, b) for a, b in zip(lo.tolist(), hi.tolist(),
+                                                                    strict=True)])  # fmt: skip
+            counts = np.concatenate([[0], np.cumsum(hi - lo)])
+            flats = [
+                np.ascontiguousarray(robot[taken], "<i4").view(np.uint8),
+                np.ascontiguousarray(kind[taken], np.uint8),
+                np.ascontiguousarray(value[taken], "<f8").view(np.uint8),
+            ]
+            offsets = np.stack([counts * 4, counts, counts * 8]).astype(np.int64)
+            m = has.size
+            scalars = np.stack([ticks[has], np.full(m, episode), np.full(m, swarm)], axis=1)
+            rewards = _encode(scalars, _STATE_TAGS, _REWARD_FIELDS, flats, offsets, m)
+        poses_topic = S.poses_topic(swarm)
+        out: list[list[Entry]] = []
+        for k, tick in enumerate(ticks.tolist()):
+            out.append([
+                (S.STATE_TOPIC, S.SwarmState, tick, states[k], episode),
+                (poses_topic, S.PointCloud, tick, poses[k], None),
+            ])  # fmt: skip
+        for j, k in enumerate(has.tolist()):
+            out[k].append((S.REWARDS_TOPIC, S.RewardEvents, int(ticks[k]), rewards[j], episode))
+        return out
 
     def rewards(
         self,

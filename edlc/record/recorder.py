@@ -17,7 +17,7 @@ import hashlib
 import json
 import os
 import platform
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
@@ -28,7 +28,7 @@ from mcap.writer import CompressionType
 
 from edlc.record import schemas as S
 from edlc.record._mcap import ChunkedWriter
-from edlc.record._topics import TopicWriters
+from edlc.record._topics import Entry, TopicWriters
 from edlc.record._topics_learning import LearningWriters
 from edlc.record.errors import InvalidRecordError, RecorderClosedError
 
@@ -147,6 +147,7 @@ class Recorder(TopicWriters, LearningWriters):
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str, Any]] = {}  # topic -> (id, schema, class)
         self._sequence: dict[int, int] = {}
+        self._captured: list[Entry] | None = None  # (capture(): messages kept, not written)
         self._flush_every = flush_every_ticks
         self._flush_on_episode = flush_on_episode
         self._fsync = fsync
@@ -226,6 +227,9 @@ class Recorder(TopicWriters, LearningWriters):
         self, topic: str, message_class: Any, tick: int, data: bytes, episode: int | None = None
     ) -> None:
         """Write one message of ``topic`` at ``tick`` (the per-message path: kept short)."""
+        if self._captured is not None:
+            self._captured.append((topic, message_class, tick, data, episode))
+            return
         if self.closed:
             self._check_open()
         tick = int(tick)
@@ -249,6 +253,60 @@ class Recorder(TopicWriters, LearningWriters):
             self._last_tick = tick
         if self._flush_every is not None and tick - self._last_flush_tick >= self._flush_every:
             self.flush()
+
+    @contextlib.contextmanager
+    def capture(self) -> Iterator[list[Entry]]:
+        """Within the block, the write methods collect their messages here instead of writing.
+
+        What they collect goes to the file with :meth:`emit_batch` (in any order with others).
+        """
+        captured: list[Entry] = []
+        self._captured = captured
+        try:
+            yield captured
+        finally:
+            self._captured = None
+
+    def emit_batch(self, entries: Sequence[Entry]) -> None:
+        """Write messages as the write methods would one by one: the same file, in fewer calls.
+
+        Args:
+            entries: ``(topic, message class, tick, payload, episode or None)`` each, in the
+                order to write them (e.g. from :meth:`tick_batch` and :meth:`capture`).
+        """
+        if self._flush_every is not None:  # (a flush may fall between any two messages)
+            for entry in entries:
+                self._emit(*entry)
+            return
+        if self.closed:
+            self._check_open()
+        pending: list[tuple[int, int, Any, int, int]] = []
+        channels, sequence, dt = self._channels, self._sequence, self.dt_ns
+        for topic, message_class, at, data, episode in entries:
+            tick = int(at)
+            if tick < 0:
+                raise InvalidRecordError(f"tick must be >= 0, got {tick}")
+            if episode is not None and episode != self._episode and self._flush_on_episode:
+                if self._episode is not None and (self._unflushed or pending):
+                    self._writer.add_messages(pending)
+                    pending = []
+                    self.flush()
+                self._episode = episode
+            known = channels.get(topic)
+            if known is not None and known[2] is message_class:
+                channel_id = known[0]
+            else:  # (a new channel's record goes before its first message)
+                self._writer.add_messages(pending)
+                pending = []
+                channel_id = self._channel(topic, message_class)
+            ns = tick * dt
+            seq = sequence[channel_id]
+            sequence[channel_id] = seq + 1
+            pending.append((channel_id, ns, data, ns, seq))
+            self._unflushed = True
+            if tick > self._last_tick:
+                self._last_tick = tick
+        self._writer.add_messages(pending)
 
     def flush(self) -> None:
         """Close the current chunk and write everything so far to the OS (crash-safe point)."""

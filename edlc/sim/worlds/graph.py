@@ -68,7 +68,7 @@ class GraphWorld:
     def positions_at(self, node: np.ndarray) -> tuple[np.ndarray, np.ndarray, None]:
         """``(x, y, heading)`` of robots at these nodes (the coordinates of the nodes)."""
         xy = self.graph.coords[node]
-        return xy[:, 0], xy[:, 1], None
+        return xy[..., 0], xy[..., 1], None
 
     def graph_changed(self) -> None:
         """Called after damage replaced :attr:`graph` (nothing cached here)."""

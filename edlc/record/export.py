@@ -197,11 +197,13 @@ def _partition_path(params: dict[str, Any]) -> str:
 
 
 def _episode_ticks(
-    frames: dict[tuple[str, str], pd.DataFrame], lo: int, hi: int | None
+    run: Run, tables: list[tuple[str, str]], lo: int, hi: int | None
 ) -> tuple[int, int] | None:
     """``(first, last)`` tick of the rows of episodes ``lo <= e < hi`` (``None``: no row)."""
     first, last = None, None
-    for frame in frames.values():
+    for topic, table in tables:
+        frame = run.frame(topic, table)
+        _forget(run, topic)
         if "episode" not in frame.columns or "tick" not in frame.columns or frame.empty:
             continue
         episode = frame["episode"].to_numpy()
@@ -247,16 +249,23 @@ def _arrow(frame: pd.DataFrame) -> pa.Table:
     return table if schema.equals(table.schema) else table.cast(schema)
 
 
-def _tables_of(run: Run, topics: set[str] | None) -> dict[tuple[str, str], pd.DataFrame]:
-    """Every table of every (selected) topic: ``(topic, table) -> frame``."""
-    out: dict[tuple[str, str], pd.DataFrame] = {}
+def _tables_of(run: Run, topics: set[str] | None) -> list[tuple[str, str]]:
+    """Every table of every (selected) topic: ``(topic, table)``, a topic's tables in a row."""
+    out: list[tuple[str, str]] = []
     for topic in sorted(run.topics):
         if topics is not None and topic not in topics:
             continue
-        out[(topic, DEFAULT_TABLE)] = run.frame(topic)
+        out.append((topic, DEFAULT_TABLE))
         if run.topics[topic].schema == "edlc.GraphSnapshot":
-            out[(topic, "nodes")] = run.frame(topic, "nodes")
+            out.append((topic, "nodes"))
     return out
+
+
+def _forget(run: Run, topic: str, messages: bool = False) -> None:
+    """Let go of a topic's decoded tables (and its messages): one topic in memory at a time."""
+    run._tables.pop(topic, None)
+    if messages:
+        run._messages.pop(topic, None)
 
 
 def _write(table: pa.Table, path: Path) -> None:
@@ -365,30 +374,8 @@ def export(
         for path in files:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                run = read_run(path, topics=wanted)
-                frames = _tables_of(run, wanted)
+                _export_run(path, wanted, span, tmp, result, folders, written, seen_topics)
             result.warnings += [str(w.message) for w in caught if str(w.message)]
-            digest = _sha256(path)
-            params = _parameters(run, path, digest)
-            if params["run"] in result.runs:  # the same run given twice (a copy)
-                continue
-            result.runs[params["run"]] = params
-            seen_topics.update(run.topics)
-            ticks = None if span is None else _episode_ticks(frames, span[0], span[1])
-            where = _partition_path(params)
-            for (topic, table), frame in frames.items():
-                name = topic_folder(topic, table)
-                if folders.setdefault(name, topic) != topic or name == RUNS:
-                    raise RecordError(f"topic {topic}: its folder name {name!r} is taken")
-                if clash := sorted(set(PARTITIONS) & set(frame.columns)):
-                    raise RecordError(f"topic {topic}: column {clash[0]!r} is a partition name")
-                rows = _select(frame, span, ticks)
-                file = tmp / name / where / "part-0.parquet"
-                _write(_arrow(rows), file)
-                written.setdefault(name, []).append(file)
-                result.rows[name] = result.rows.get(name, 0) + len(rows)
-                count = run.topics[topic].count  # the messages the rows come from
-                result.messages[name] = result.messages.get(name, 0) + count
         if wanted is not None and (missing := sorted(wanted - seen_topics)):
             known = ", ".join(sorted(seen_topics)) or "none"
             raise RecordError(f"no topic {', '.join(missing)} in the runs (topics: {known})")
@@ -404,6 +391,46 @@ def export(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return result
+
+
+def _export_run(
+    path: Path,
+    wanted: set[str] | None,
+    span: tuple[int, int | None] | None,
+    tmp: Path,
+    result: ExportResult,
+    folders: dict[str, str],
+    written: dict[str, list[Path]],
+    seen_topics: set[str],
+) -> None:
+    """Write the tables of one run into the datasets under ``tmp`` (a table at a time)."""
+    run = read_run(path, topics=wanted)
+    digest = _sha256(path)
+    params = _parameters(run, path, digest)
+    if params["run"] in result.runs:  # the same run given twice (a copy)
+        return
+    result.runs[params["run"]] = params
+    seen_topics.update(run.topics)
+    tables = _tables_of(run, wanted)
+    with_episodes = [(t, n) for t, n in tables if run.topics[t].schema.startswith("edlc.")]
+    ticks = None if span is None else _episode_ticks(run, with_episodes, span[0], span[1])
+    where = _partition_path(params)
+    for k, (topic, table) in enumerate(tables):
+        name = topic_folder(topic, table)
+        frame = run.frame(topic, table)
+        if folders.setdefault(name, topic) != topic or name == RUNS:
+            raise RecordError(f"topic {topic}: its folder name {name!r} is taken")
+        if clash := sorted(set(PARTITIONS) & set(frame.columns)):
+            raise RecordError(f"topic {topic}: column {clash[0]!r} is a partition name")
+        rows = _select(frame, span, ticks)
+        file = tmp / name / where / "part-0.parquet"
+        _write(_arrow(rows), file)
+        written.setdefault(name, []).append(file)
+        result.rows[name] = result.rows.get(name, 0) + len(rows)
+        count = run.topics[topic].count  # the messages the rows come from
+        result.messages[name] = result.messages.get(name, 0) + count
+        if k + 1 == len(tables) or tables[k + 1][0] != topic:
+            _forget(run, topic, messages=True)
 
 
 def _swap(tmp: Path, target: Path) -> None:

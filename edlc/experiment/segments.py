@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from edlc.codes import MessageKind
 from edlc.experiment.parts import Step
 from edlc.experiment.tick_kernel import DONE, GROW_LOG, GROW_SAMPLES, run_ticks
 from edlc.sim.rescue.compiled import CompiledRescue
@@ -37,6 +38,8 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 
 __all__ = ["RECORD_ROWS", "RECORD_WINDOW", "TickSegments", "play_ticks", "segments_for",
            "why_not_segments"]  # fmt: skip
+
+_PLAN = int(MessageKind.PLAN)
 
 RECORD_WINDOW = 64
 """A recorded run keeps at most this many ticks before it writes them."""
@@ -111,26 +114,24 @@ def _write_batch(
 ) -> None:
     """Write ticks ``first .. first + n - 1`` of every swarm, in the tick loop's order, at once.
 
-    Each swarm's state, poses and reward events are encoded for all the ticks in one compiled
-    call per topic (:meth:`~edlc.record.Recorder.tick_batch`); its messages and hand-ins, which
-    few ticks have, by the per-tick methods into :meth:`~edlc.record.Recorder.capture`; then
-    everything goes to the file in one :meth:`~edlc.record.Recorder.emit_batch`.
+    Each swarm's state, poses, reward events, messages and hand-ins of all the ticks are encoded
+    in one compiled call per topic (:meth:`~edlc.record.Recorder.tick_batch`,
+    ``messages_batch``, ``samples_batch``), and everything goes to the file in one
+    :meth:`~edlc.record.Recorder.emit_batch`: the bytes of the per-tick methods.
     """
-    dense = [part.dense(rec, first, n, episode) for part in parts]
-    ends: list[int] = []
-    with rec.rec.capture() as captured:
-        for k in range(n):
-            for part in parts:
-                part.sparse(rec, first + k, k, episode)
-                ends.append(len(captured))
+    topics = [
+        (part.dense(rec, first, n, episode), part.messages(rec, first, n, episode),
+         part.samples(rec, first, n, episode))
+        for part in parts
+    ]  # fmt: skip
     entries: list[Entry] = []
-    start = 0
     for k in range(n):
-        for p in range(len(parts)):
-            entries += dense[p][k]
-            end = ends[k * len(parts) + p]
-            entries += captured[start:end]
-            start = end
+        for dense, messages, samples in topics:
+            entries += dense[k]
+            message = messages[k]
+            if message is not None:
+                entries.append(message)
+            entries += samples[k]
     rec.rec.emit_batch(entries)
 
 
@@ -161,6 +162,7 @@ class TickSegments:
         self._log = self._log_arrays(1024)
         self.window = 1
         self._records = self._record_arrays(0, 1, 1, 1)
+        self._message_strings: tuple[str, ...] | None = None
         self._per_robot = 0
 
     @staticmethod
@@ -328,10 +330,69 @@ class TickSegments:
             events=(ev_start[: n + 1], ev_robot, ev_kind, ev_value),
         )  # fmt: skip
 
-    def sparse(self, rec: RunRecorder, tick: int, k: int, episode: int) -> None:
-        """Write tick ``tick``'s messages and hand-ins (row ``k``) as :meth:`RunRecorder.tick`."""
-        self._load_tick(k)
-        rec.tick_learning(self.swarm, tick, episode)
+    def messages(self, rec: RunRecorder, first: int, n: int, episode: int) -> list[Entry | None]:
+        """The ``/messages`` of ticks ``first .. first + n - 1`` (per tick or ``None``), encoded."""
+        swarm = self.swarm
+        (msg_start, kind, robot, teacher, entries, samples, accepted, expected, epsilon,
+         groups) = self._records[12:22]  # fmt: skip
+        strings = self._strings(rec)
+        robots, teachers = swarm.robots.n_robots, len(self.teachers)
+        m = int(msg_start[n])
+        kind, robot, teacher = kind[:m].astype(np.int64), robot[:m], teacher[:m]
+        plan = kind == _PLAN
+        to_teacher = robots + teacher
+        zeros = np.zeros(m, np.int64)
+        return rec.rec.messages_batch(
+            np.arange(first, first + n, dtype=np.int64), episode=episode, swarm=swarm.index,
+            start=msg_start[: n + 1],
+            columns=(
+                kind, np.where(plan, to_teacher, robot), np.where(plan, robot, to_teacher),
+                entries[:m], zeros, zeros, expected[:m], epsilon[:m], samples[:m],
+                accepted[:m].astype(np.int64), robots + teachers + groups[:m],
+            ),
+            strings=strings,
+        )  # fmt: skip
+
+    def samples(self, rec: RunRecorder, first: int, n: int, episode: int) -> list[list[Entry]]:
+        """The ``/samples`` of ticks ``first .. first + n - 1`` (per tick), encoded."""
+        swarm = self.swarm
+        log_start = self._records[22]
+        tick, src, dst, cost, failed, robot, owner = self._log
+        names = rec.parts.teacher_names
+        everyone = swarm.school.report_all
+        batches: list[tuple[int, str, np.ndarray]] = []
+        at = [0]
+        for k in range(n):
+            a, b = int(log_start[k]), int(log_start[k + 1])
+            if b > a:
+                rows = np.arange(a, b)
+                mine = owner[a:b]
+                for t in range(len(self.teachers)):
+                    name = names[swarm.global_teacher[t]]
+                    if everyone:
+                        batches.append((k, name, rows))
+                    else:
+                        chosen = rows[mine == t]
+                        if chosen.size:
+                            batches.append((k, name, chosen))
+            at.append(len(batches))
+        encoded = rec.rec.samples_batch(
+            np.arange(first, first + n, dtype=np.int64), episode=episode, swarm=swarm.index,
+            batches=batches, columns=(robot, tick, src, dst, cost, failed),
+        )  # fmt: skip
+        return [encoded[at[k] : at[k + 1]] for k in range(n)]
+
+    def _strings(self, rec: RunRecorder) -> tuple[str, ...]:
+        """The message strings: robot addresses, then the teachers', then the node ids by mask."""
+        if self._message_strings is None:
+            swarm = self.swarm
+            names = rec.parts.teacher_names
+            self._message_strings = (
+                *(f"robot/{r}" for r in range(swarm.robots.n_robots)),
+                *(f"teacher/{names[g]}" for g in swarm.global_teacher[:-1].tolist()),
+                *swarm.school.offers.asked_nodes,
+            )
+        return self._message_strings
 
     def _load_tick(self, k: int) -> Step:
         """Row ``k`` of the records as the tick loop has it: its step; its messages and hand-ins.

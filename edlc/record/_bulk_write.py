@@ -18,7 +18,12 @@ import numpy as np
 
 from edlc._jit import njit
 
-__all__ = ["encode_payloads", "payload_bound"]
+__all__ = [
+    "encode_payloads",
+    "encode_teacher_messages",
+    "payload_bound",
+    "teacher_messages_bound",
+]
 
 
 @njit(inline="always")
@@ -73,3 +78,76 @@ def encode_payloads(
 def payload_bound(messages: int, scalars: int, fields: list[np.ndarray]) -> int:
     """Bytes that :func:`encode_payloads` writes at most for these messages and fields."""
     return messages * (11 * scalars + 11 * len(fields)) + sum(int(f.size) for f in fields)
+
+
+@njit(inline="always")
+def _copy(out: Any, pos: int, data: Any, lo: int, hi: int) -> int:
+    for b in range(hi - lo):
+        out[pos + b] = data[lo + b]
+    return pos + hi - lo
+
+
+@njit
+def encode_teacher_messages(
+    heads: Any, items: Any, strings: Any, doubles: Any, out: Any, ends: Any
+) -> int:
+    """Encode ``M`` ``edlc.TeacherMessages`` payloads into ``out``; the bytes written.
+
+    As ``_topics_learning``'s ``messages`` does message by message
+    (:func:`~edlc.record._teacher_message.encode_teacher_message` per item): zeros, False and
+    empty strings left out, ``-0.0`` written.
+
+    Args:
+        heads: int64 ``(M, 5)``: tick, episode, swarm, and the message's items ``lo .. hi - 1``.
+        items: int64 ``(I, 9)``: kind, sender, receiver (string ids), entries, corrupted,
+            dropped, samples, accepted, node (a string id).
+        strings: ``(bytes, offsets)``: string id ``s`` is its whole encoded field (tag, length,
+            bytes; empty: not written), ``bytes[offsets[s]:offsets[s + 1]]``.
+        doubles: uint8 ``(I, 16)``: the little-endian bytes of expected_reward and epsilon.
+        out: uint8, large enough (:func:`teacher_messages_bound`).
+        ends: Output, int64 ``(M,)``: where each payload ends.
+    """
+    text, lo_of = strings
+    item = np.empty(512, np.uint8)
+    pos = 0
+    for m in range(heads.shape[0]):
+        for j in range(3):
+            if heads[m, j] != 0:
+                out[pos] = 0x08 + 8 * j  # tick 0x08, episode 0x10, swarm 0x18
+                pos = _varint(out, pos + 1, heads[m, j])
+        for i in range(heads[m, 3], heads[m, 4]):
+            p = 0
+            if items[i, 0] != 0:  # kind
+                item[p] = 0x08
+                p = _varint(item, p + 1, items[i, 0])
+            for c in (1, 2):  # sender, receiver
+                s = items[i, c]
+                p = _copy(item, p, text, lo_of[s], lo_of[s + 1])
+            for c, tag in ((3, 0x20), (4, 0x28), (5, 0x30)):  # entries, corrupted, dropped
+                if items[i, c] != 0:
+                    item[p] = tag
+                    p = _varint(item, p + 1, items[i, c])
+            for d, tag in ((0, 0x39), (8, 0x41)):  # expected_reward, epsilon (+0.0: left out)
+                zero = True
+                for b in range(8):
+                    if doubles[i, d + b] != 0:
+                        zero = False
+                if not zero:
+                    item[p] = tag
+                    p = _copy(item, p + 1, doubles[i], d, d + 8)
+            for c, tag in ((6, 0x48), (7, 0x50)):  # samples, accepted
+                if items[i, c] != 0:
+                    item[p] = tag
+                    p = _varint(item, p + 1, items[i, c])
+            s = items[i, 8]  # node
+            p = _copy(item, p, text, lo_of[s], lo_of[s + 1])
+            out[pos] = 0x22  # messages = 4, one field per item
+            pos = _varint(out, pos + 1, p)
+            pos = _copy(out, pos, item, 0, p)
+        ends[m] = pos
+    return pos
+
+
+def teacher_messages_bound(messages: int, items: int, longest_string: int) -> int:
+    """Bytes that :func:`encode_teacher_messages` writes at most."""
+    return messages * 33 + items * (3 + 6 * 11 + 18 + 3 * longest_string)

@@ -97,6 +97,7 @@ class WriterBase:
 
     dt_ns: int
     _trace_tables: dict[tuple[str, ...], bytes]
+    _string_tables: dict[tuple[str, ...], tuple[Any, Any, int]]
 
     def _emit(
         self, topic: str, message_class: Any, tick: int, data: bytes, episode: int | None = None

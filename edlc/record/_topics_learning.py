@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 
 from edlc.record import schemas as S
-from edlc.record._teacher_message import encode_teacher_message
-from edlc.record._topics import _ENC, WriterBase, _codes, _same_length
+from edlc.record._teacher_message import _string, encode_teacher_message
+from edlc.record._topics import _ENC, _STATE_TAGS, Entry, WriterBase, _codes, _encode, _same_length
+from edlc.record._wire import encode_varint
 from edlc.record.errors import InvalidRecordError
 
 __all__ = ["LearningWriters"]
@@ -29,9 +30,33 @@ _MESSAGE_COLUMNS = (
 )  # fmt: skip
 
 
+_SAMPLE_FIELDS = np.array([0, 0x2A, 0x32, 0x3A, 0x42, 0x4A, 0x52], np.uint8)
+"""The teacher (its whole field, as is), then robot, sample_tick, src, dst, cost, failed."""
+_STRING_FIELDS = ("sender", "receiver", "node")
+
+
+def _string_table(strings: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, int]:
+    """Every string's whole encoded field as sender, receiver and node (ids ``f * S + s``)."""
+    fields = [_string(name, value) if value else b"" for name in _STRING_FIELDS
+              for value in strings]  # fmt: skip
+    offsets = np.zeros(len(fields) + 1, np.int64)
+    np.cumsum([len(f) for f in fields], out=offsets[1:])
+    text = np.frombuffer(b"".join(fields) or b"\0", np.uint8).copy()
+    return text, offsets, max((len(f) for f in fields), default=0)
+
+
 def _python(column: Any) -> list[Any]:
     """A column as Python numbers (a list as it is: the field encoders call ``int``/``float``)."""
     return column if type(column) is list else np.asarray(column).tolist()
+
+
+_SAMPLE_TEACHER: dict[str, bytes] = {}
+
+
+def _teacher_field(name: str) -> bytes:
+    """The whole ``teacher`` field (4) of a sample batch."""
+    raw = name.encode()
+    return b"\x22" + encode_varint(len(raw)) + raw if raw else b""
 
 
 class LearningWriters(WriterBase):
@@ -157,6 +182,121 @@ class LearningWriters(WriterBase):
             }
         )
         self._emit(topic, S.EpisodeSummary, tick, data, episode)
+
+    def messages_batch(
+        self,
+        ticks: np.ndarray,
+        *,
+        episode: int,
+        swarm: int,
+        start: np.ndarray,
+        columns: tuple[np.ndarray, ...],
+        strings: tuple[str, ...],
+    ) -> list[Entry | None]:
+        """Encode, not write, the ``/messages`` of a swarm over ``W`` ticks (as :meth:`messages`).
+
+        Args:
+            ticks: int64 ``(W,)`` the ticks.
+            episode: Their episode.
+            swarm: The swarm's index.
+            start: ``(W + 1,)``: tick ``k``'s messages are rows ``start[k] .. start[k + 1] - 1``.
+            columns: ``(kind, sender, receiver, entries, corrupted, dropped, expected_reward,
+                epsilon, samples, accepted, node)``, one row per message; ``sender``,
+                ``receiver`` and ``node`` as indices into ``strings``.
+            strings: The addresses and node ids.
+
+        Returns:
+            Per tick its message (for :meth:`~edlc.record.Recorder.emit_batch`), or ``None``.
+        """
+        from edlc.record._bulk_write import encode_teacher_messages, teacher_messages_bound
+
+        table = self._string_tables.get(strings)
+        if table is None:
+            table = self._string_tables[strings] = _string_table(strings)
+        text, offsets, longest = table
+        if longest > 160:  # pragma: no cover - addresses and node ids are short
+            raise InvalidRecordError(f"a message string of {longest} bytes is too long")
+        (kind, sender, receiver, entries, corrupted, dropped, expected, epsilon, samples,
+         accepted, node) = columns  # fmt: skip
+        start = np.asarray(start, np.int64)
+        has = np.flatnonzero(np.diff(start) > 0)
+        out: list[Entry | None] = [None] * len(ticks)
+        if not has.size:
+            return out
+        lo, hi = int(start[0]), int(start[-1])
+        n = len(strings)
+        items = np.stack([
+            kind[lo:hi], sender[lo:hi], n + receiver[lo:hi], entries[lo:hi], corrupted[lo:hi],
+            dropped[lo:hi], samples[lo:hi], accepted[lo:hi], 2 * n + node[lo:hi],
+        ], axis=1).astype(np.int64)  # fmt: skip
+        doubles = np.empty((hi - lo, 2), "<f8")
+        doubles[:, 0] = expected[lo:hi]
+        doubles[:, 1] = epsilon[lo:hi]
+        ticks = np.asarray(ticks, np.int64)
+        m = has.size
+        heads = np.stack(
+            [ticks[has], np.full(m, episode), np.full(m, swarm), start[has] - lo,
+             start[has + 1] - lo], axis=1,
+        ).astype(np.int64)  # fmt: skip
+        buf = np.empty(teacher_messages_bound(m, hi - lo, longest), np.uint8)
+        ends = np.empty(m, np.int64)
+        encode_teacher_messages(heads, items, (text, offsets), doubles.view(np.uint8), buf, ends)
+        view = memoryview(buf.data)
+        first = [0, *ends[:-1].tolist()]
+        for j, k in enumerate(has.tolist()):
+            out[k] = (S.MESSAGES_TOPIC, S.TeacherMessages, int(ticks[k]),
+                      view[first[j] : int(ends[j])], episode)  # fmt: skip
+        return out
+
+    def samples_batch(
+        self,
+        ticks: np.ndarray,
+        *,
+        episode: int,
+        swarm: int,
+        batches: list[tuple[int, str, np.ndarray]],
+        columns: tuple[np.ndarray, ...],
+    ) -> list[Entry]:
+        """Encode, not write, sample batches (as :meth:`samples`), in the order given.
+
+        Args:
+            ticks: The ticks (indexed by the batches' ``k``).
+            episode: Their episode.
+            swarm: The swarm's index.
+            batches: ``(k, teacher, rows)`` per message: its tick ``ticks[k]``, its receiving
+                teacher, and its rows of ``columns`` (not empty).
+            columns: ``(robot, sample_tick, src, dst, cost, failed)``.
+
+        Returns:
+            The messages (for :meth:`~edlc.record.Recorder.emit_batch`).
+        """
+        if not batches:
+            return []
+        rows = np.concatenate([r for _, _, r in batches])
+        counts = np.zeros(len(batches) + 1, np.int64)
+        np.cumsum([len(r) for _, _, r in batches], out=counts[1:])
+        robot, sample_tick, src, dst, cost, failed = columns
+        names = [_SAMPLE_TEACHER.get(t) or _SAMPLE_TEACHER.setdefault(t, _teacher_field(t))
+                 for _, t, _ in batches]  # fmt: skip
+        name_offsets = np.zeros(len(batches) + 1, np.int64)
+        np.cumsum([len(f) for f in names], out=name_offsets[1:])
+        fields = [
+            np.frombuffer(b"".join(names), np.uint8),
+            np.ascontiguousarray(robot[rows], "<i4").view(np.uint8),
+            np.ascontiguousarray(sample_tick[rows], "<i8").view(np.uint8),
+            np.ascontiguousarray(src[rows], "<i4").view(np.uint8),
+            np.ascontiguousarray(dst[rows], "<i4").view(np.uint8),
+            np.ascontiguousarray(cost[rows], "<f8").view(np.uint8),
+            np.ascontiguousarray(failed[rows], np.bool_).view(np.uint8),
+        ]
+        offsets = np.stack([name_offsets, counts * 4, counts * 8, counts * 4, counts * 4,
+                            counts * 8, counts])  # fmt: skip
+        at = np.asarray(ticks, np.int64)[[k for k, _, _ in batches]]
+        m = len(batches)
+        scalars = np.stack([at, np.full(m, episode), np.full(m, swarm)], axis=1)
+        payloads = _encode(scalars, _STATE_TAGS, _SAMPLE_FIELDS, fields, offsets, m)
+        return [(S.SAMPLES_TOPIC, S.SampleBatch, int(at[j]), payloads[j], episode)
+                for j in range(m)]  # fmt: skip
 
     def samples(
         self,

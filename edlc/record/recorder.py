@@ -17,7 +17,7 @@ import hashlib
 import json
 import os
 import platform
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
@@ -147,7 +147,6 @@ class Recorder(TopicWriters, LearningWriters):
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str, Any]] = {}  # topic -> (id, schema, class)
         self._sequence: dict[int, int] = {}
-        self._captured: list[Entry] | None = None  # (capture(): messages kept, not written)
         self._flush_every = flush_every_ticks
         self._flush_on_episode = flush_on_episode
         self._fsync = fsync
@@ -156,6 +155,7 @@ class Recorder(TopicWriters, LearningWriters):
         self._unflushed = False  # messages written since the last flush
         self._last_tick = -1
         self._trace_tables: dict[tuple[str, ...], bytes] = {}
+        self._string_tables: dict[tuple[str, ...], tuple[Any, Any, int]] = {}
         self.closed = False
         run = {
             "format": S.FORMAT_VERSION,
@@ -227,9 +227,6 @@ class Recorder(TopicWriters, LearningWriters):
         self, topic: str, message_class: Any, tick: int, data: bytes, episode: int | None = None
     ) -> None:
         """Write one message of ``topic`` at ``tick`` (the per-message path: kept short)."""
-        if self._captured is not None:
-            self._captured.append((topic, message_class, tick, data, episode))
-            return
         if self.closed:
             self._check_open()
         tick = int(tick)
@@ -254,25 +251,13 @@ class Recorder(TopicWriters, LearningWriters):
         if self._flush_every is not None and tick - self._last_flush_tick >= self._flush_every:
             self.flush()
 
-    @contextlib.contextmanager
-    def capture(self) -> Iterator[list[Entry]]:
-        """Within the block, the write methods collect their messages here instead of writing.
-
-        What they collect goes to the file with :meth:`emit_batch` (in any order with others).
-        """
-        captured: list[Entry] = []
-        self._captured = captured
-        try:
-            yield captured
-        finally:
-            self._captured = None
-
     def emit_batch(self, entries: Sequence[Entry]) -> None:
         """Write messages as the write methods would one by one: the same file, in fewer calls.
 
         Args:
             entries: ``(topic, message class, tick, payload, episode or None)`` each, in the
-                order to write them (e.g. from :meth:`tick_batch` and :meth:`capture`).
+                order to write them (e.g. from :meth:`tick_batch`, :meth:`messages_batch` and
+                :meth:`samples_batch`).
         """
         if self._flush_every is not None:  # (a flush may fall between any two messages)
             for entry in entries:

@@ -23,7 +23,6 @@ difference. Only runs with snapshots can be cut: the bundled rescue design in th
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
 import os
 from collections.abc import Callable, Mapping
@@ -35,6 +34,7 @@ from edlc.errors import EdlcError
 from edlc.experiment.config import EpisodeResult, RunConfig
 from edlc.experiment.loop import SNAPSHOTS_PER_RUN, Simulation
 from edlc.experiment.run import _output_paths, run_recorder
+from edlc.record import file_sha256 as _sha256
 from edlc.record.output import OutputLock, fsync_dir, fsync_file, make_folder, refused_writes
 from edlc.teachers.base import TeacherSource
 
@@ -114,14 +114,6 @@ def _snapshot_episodes(attachments: Mapping[str, Any]) -> dict[int, bytes]:
             continue
         found[episode] = attachment.data
     return found
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _classes() -> dict[str, Any]:

@@ -17,7 +17,6 @@ the run used, else the teacher as the first run started it (rebuilt from the att
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from edlc.errors import EdlcError
+from edlc.record import file_sha256 as _sha256
 from edlc.teachers.artifacts import teacher_from_artifact, teacher_to_artifact
 from edlc.teachers.attached import AttachedTeachers
 
@@ -71,14 +71,6 @@ class RetrainResult:
     episodes_folded: int
     changes: dict[str, Any] = field(default_factory=dict)
     evaluation: dict[str, Any] = field(default_factory=dict)
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _copy(teacher: Teacher) -> Teacher:

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
 import json
 import math
 import os
@@ -46,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from edlc.errors import EdlcError
+from edlc.record import file_sha256 as _sha256
 
 __all__ = [
     "DEFAULT_EXPERIMENT",
@@ -202,14 +202,6 @@ def _fast_failure() -> Iterator[None]:
     finally:
         for key in added:
             os.environ.pop(key, None)
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 _BAD = re.compile(r"[^/\w.\- :]")

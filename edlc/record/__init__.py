@@ -24,7 +24,7 @@ from edlc.record.errors import (
     RecoverError,
     UnknownTopicError,
 )
-from edlc.record.recorder import Recorder, package_versions, sha256_digest
+from edlc.record.recorder import Recorder, file_sha256, package_versions, sha256_digest
 from edlc.record.schemas import (
     LogLevel,
     MessageKind,
@@ -79,6 +79,7 @@ __all__ = [
     "TopicInfo",
     "UnknownTopicError",
     "XbtStatus",
+    "file_sha256",
     "model_topic",
     "package_versions",
     "poses_topic",

@@ -26,7 +26,6 @@ edlc dataset is never replaced).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -46,6 +45,7 @@ import pyarrow.parquet as pq  # type: ignore[import-untyped]
 from edlc.record.decode import DEFAULT_TABLE
 from edlc.record.errors import RecordError
 from edlc.record.reader import Run, read_run
+from edlc.record.recorder import file_sha256 as _sha256
 
 __all__ = [
     "DATASET_FORMAT",
@@ -150,14 +150,6 @@ def _inputs(sources: Iterable[str | os.PathLike[str]]) -> list[Path]:
     for f in files:
         unique.setdefault(f.resolve(), f)
     return list(unique.values())
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _parameters(run: Run, path: Path, digest: str) -> dict[str, Any]:

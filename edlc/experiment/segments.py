@@ -85,28 +85,44 @@ def play_ticks(
     tick-by-tick loop writes them.
     """
     tick = first
+    window = 0  # (known after the first begin: the record buffers fit the graph)
+    held, held_from = 0, first  # ticks recorded and not written yet, from this tick
     while tick < stop:
         end = min([part.begin(tick, stop) for part in parts])
+        if not window:
+            window = min(part.window for part in parts)
         if rec is None:
             for part in parts:
                 part.run(tick, end)
-        else:
-            window = min(part.window for part in parts)
-            for start in range(tick, end, window):
-                until = min(end, start + window)
+        else:  # windows of ticks go on across segments (the teachers' plans between them)
+            at = tick
+            while at < end:
+                until = min(end, at + window - held)
                 for part in parts:
-                    part.run(start, until)
-                if rec.can_batch() and all(part.swarm.tracer is None for part in parts):
-                    _write_batch(parts, rec, start, until - start, episode)
-                else:
-                    for k in range(until - start):
-                        for part in parts:
-                            part.write(rec, start + k, k, episode)
-                for part in parts:
-                    part.learn()
+                    part.run(at, until)
+                held, at = held + until - at, until
+                if held == window:
+                    _write(parts, rec, held_from, held, episode)
+                    held, held_from = 0, at
         for part in parts:
-            part.finish(tick, end)
+            part.finish(tick, end)  # (the teachers learn their samples: they may plan next)
         tick = end
+    if held:
+        _write(parts, rec, held_from, held, episode)
+
+
+def _write(parts: list[TickSegments], rec: RunRecorder | None, first: int, n: int,
+           episode: int) -> None:  # fmt: skip
+    """Write the ``n`` ticks the swarms hold from ``first`` (in bulk where the recorder can)."""
+    assert rec is not None
+    if rec.can_batch() and all(part.swarm.tracer is None for part in parts):
+        _write_batch(parts, rec, first, n, episode)
+    else:
+        for k in range(n):
+            for part in parts:
+                part.write(rec, first + k, k, episode)
+    for part in parts:
+        part.written()
 
 
 def _write_batch(
@@ -160,6 +176,7 @@ class TickSegments:
         )  # fmt: skip
         self._log_fill = np.zeros(1, np.int64)
         self._log = self._log_arrays(1024)
+        self._learned = 0  # (recorded: the log's rows the teachers have learned)
         self.window = 1
         self._records = self._record_arrays(0, 1, 1, 1)
         self._message_strings: tuple[str, ...] | None = None
@@ -216,8 +233,11 @@ class TickSegments:
         return min(stop, first + 1 + quiet)
 
     def run(self, tick: int, end: int) -> None:
-        """Play ticks ``tick .. end - 1`` (recorded: at most :attr:`window` of them)."""
-        self._records[1][0] = 0
+        """Play ticks ``tick .. end - 1``.
+
+        Recorded, their rows are added to the records, which hold at most :attr:`window` ticks
+        until :meth:`written`.
+        """
         while tick < end:
             tick, why = self._call(tick, end)
             if why == GROW_SAMPLES:
@@ -242,9 +262,12 @@ class TickSegments:
             teacher.skip_ticks(end - first - 1)
         self._settle(end - 1)
 
-    def learn(self) -> None:
-        """The teachers learn the samples handed in since the last time, in the order they came."""
+    def written(self) -> None:
+        """The records were written: empty them (and the hand-in log, all of it learned)."""
         self._learn()
+        self._records[1][0] = 0
+        self._log_fill[0] = 0
+        self._learned = 0
 
     def _load_terms(self) -> None:
         """The teachers' advert inputs and earnings into :attr:`_terms`."""
@@ -444,18 +467,20 @@ class TickSegments:
 
     def _learn(self) -> None:
         """The teachers learn the samples handed in since the last time, in the order they came."""
-        n = int(self._log_fill[0])
-        if n == 0:
-            return
-        everything, owner = self._samples(0, n), self._log[6][:n]
-        for t, teacher in enumerate(self.teachers):
-            if self.swarm.school.report_all:
-                teacher.learn(everything)
-            else:
-                mine = owner == t
-                if mine.any():
-                    teacher.learn(everything if mine.all() else everything.select(mine))
-        self._log_fill[0] = 0
+        first, n = self._learned, int(self._log_fill[0])
+        if n > first:
+            everything, owner = self._samples(first, n), self._log[6][first:n]
+            for t, teacher in enumerate(self.teachers):
+                if self.swarm.school.report_all:
+                    teacher.learn(everything)
+                else:
+                    mine = owner == t
+                    if mine.any():
+                        teacher.learn(everything if mine.all() else everything.select(mine))
+        if self.recording:  # (the records of the ticks not written yet point into the log)
+            self._learned = n
+        else:
+            self._log_fill[0] = 0
 
     def _settle(self, last: int) -> None:
         """After a segment: the teachers' samples and earnings, the swarm's tick as Python's."""

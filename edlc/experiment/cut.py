@@ -157,10 +157,7 @@ def _start_state(
 
         def at_end(result: EpisodeResult) -> None:
             if result.episode == first - 1:  # between episodes, as RunRecorder.snapshot sees it
-                flags = [
-                    recorder._serials.get(i) is t.model for i, t in enumerate(sim.parts.teachers)
-                ]
-                captured.append(compress(capture_npz(sim, first, flags)))
+                captured.append(compress(capture_npz(sim, first, recorder.models_recorded())))
 
         if first > restored:
             with contextlib.suppress(_Done):

@@ -194,12 +194,13 @@ class RunRecorder:
     def can_batch(self) -> bool:
         """Whether many ticks may be written at once (:meth:`Recorder.emit_batch`).
 
-        Only into a plain :class:`~edlc.record.Recorder`: a subclass (a sweep's tap) may keep
-        what its per-tick methods see.
+        Into a plain :class:`~edlc.record.Recorder`, or a subclass that says its batch methods
+        do what its per-tick ones do (``batch_writes``: a sweep's tap, which keeps some of
+        what it writes); another subclass may see messages only in its per-tick methods.
         """
         from edlc.record import Recorder
 
-        return type(self.rec) is Recorder
+        return type(self.rec) is Recorder or bool(getattr(type(self.rec), "batch_writes", False))
 
     def target_nodes(self, target: np.ndarray) -> np.ndarray:
         """The node of each target index (``-1``: none), as ``/swarm/state`` records them."""
@@ -271,12 +272,16 @@ class RunRecorder:
         every = self.snapshot_every
         if not every or (episode - 1) % every or not can_snapshot(sim):
             return
-        recorded = [self._serials.get(i) is t.model for i, t in enumerate(self.parts.teachers)]
+        recorded = self.models_recorded()
         first = (episode - 1) * sim.config.scenario.ticks
         npz = capture_npz(sim, episode, recorded)  # now: the state changes as the run goes on
         self.rec.add_attachment_later(
             snapshot_name(episode), lambda: compress(npz), "application/zstd", tick=first
         )
+
+    def models_recorded(self) -> list[bool]:
+        """Per teacher: whether its current model is the one last recorded (a snapshot's flags)."""
+        return [self._serials.get(i) is t.model for i, t in enumerate(self.parts.teachers)]
 
     def recorded_models(self, flags: list[bool]) -> None:
         """After a restore: the teacher models the run had recorded (not written again)."""

@@ -129,6 +129,15 @@ class TapError(RecordError):
 Message = tuple[tuple[Any, ...], tuple[np.ndarray, ...]]
 
 
+_BY_TICK_AND_SWARM = {"edlc.SwarmState", "edlc.SampleBatch"}
+"""Per-tick topics a recorded window keeps swarm by swarm: the file has them tick by tick."""
+
+
+def _tick_and_swarm(message: Message) -> tuple[int, int]:
+    scalars = message[0]
+    return scalars[0], scalars[2]  # (tick, episode, swarm, ...)
+
+
 class _Kept:
     """The kept messages of one topic, in the order they were written."""
 
@@ -158,6 +167,8 @@ class _Kept:
         import pandas as pd
 
         spec, messages = self.spec, self.messages
+        if self.schema in _BY_TICK_AND_SWARM:  # file order (a window keeps swarm by swarm)
+            messages = sorted(messages, key=_tick_and_swarm)
         n = (
             np.fromiter((len(a[0]) for _, a in messages), np.int64, len(messages))
             if spec.arrays
@@ -349,6 +360,9 @@ class _TapRecorder(Recorder):
     are made.
     """
 
+    batch_writes = True
+    """Its batch methods keep what its per-tick methods keep (:meth:`RunRecorder.can_batch`)."""
+
     def __init__(self, tap: RunTap, path: Any, **kwargs: Any) -> None:
         super().__init__(path, **kwargs)
         self._tap = tap
@@ -423,6 +437,32 @@ class _TapRecorder(Recorder):
         kept.messages.append(
             ((int(tick), int(episode), int(swarm)), (_copy(teacher), _copy(reward)))
         )
+
+    def tick_batch(self, ticks: Any, **fields: Any) -> Any:
+        """:meth:`Recorder.tick_batch`, keeping each tick's state as :meth:`swarm_state` does."""
+        out = super().tick_batch(ticks, **fields)
+        kept = self._states.get(S.STATE_TOPIC)
+        if kept is None:
+            kept = self._states[S.STATE_TOPIC] = self._tap.topic(S.STATE_TOPIC, "edlc.SwarmState")
+        episode, swarm = int(fields["episode"]), int(fields["swarm"])
+        teacher, reward = fields["teacher"], fields["reward"]
+        for k, tick in enumerate(np.asarray(ticks).tolist()):
+            kept.count += 1
+            kept.messages.append(((tick, episode, swarm), (_copy(teacher[k]), _copy(reward[k]))))
+        return out
+
+    def samples_batch(self, ticks: Any, **fields: Any) -> Any:
+        """:meth:`Recorder.samples_batch`, keeping each batch as :meth:`samples` does."""
+        out = super().samples_batch(ticks, **fields)
+        episode, swarm = int(fields["episode"]), int(fields["swarm"])
+        failed = fields["columns"][5]
+        at = np.asarray(ticks).tolist()
+        for k, teacher, rows in fields["batches"]:
+            self._tap.keep(
+                S.SAMPLES_TOPIC, "edlc.SampleBatch", (at[k], episode, swarm, str(teacher)),
+                (np.asarray(failed[rows], np.bool_),),
+            )  # fmt: skip
+        return out
 
     def samples(self, tick: int, **fields: Any) -> bool:
         if not super().samples(tick, **fields):

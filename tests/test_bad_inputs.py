@@ -124,7 +124,8 @@ def test_damaged_run_metadata_is_named(here: Path, old, new, words, command) -> 
 @pytest.mark.parametrize(
     ("flag", "value", "bound"),
     [
-        ("--nodes", "10000000000000", "nodes: must be <= 20000"),
+        ("--nodes", "10000000000000", "nodes: must be <= 1000000"),
+        ("--nodes", "30000", "nodes: must be <= 20000 without graph.degree"),
         ("--robots", "10000000000000", "robots: must be <= 1000000"),
         ("--robots", str(2**63), "robots: must be <= 1000000"),
         ("--ticks", "1000000000000", "ticks: must be <= 1000000"),

@@ -141,6 +141,15 @@ def test_scenario_fields_and_the_large_preset():
     assert small.teacher_map.apply(g, np.random.default_rng(1)).n_nodes == 30
 
 
+def test_the_huge_preset_is_large_ten_times_over():
+    huge, large = preset("huge"), preset("large")
+    assert (huge.nodes, huge.robots) == (10 * large.nodes, 10 * large.robots)
+    assert huge.graph.degree == large.graph.degree and huge.n_sites == large.n_sites
+    assert huge.teacher_map.extra_degree == large.teacher_map.extra_degree
+    with pytest.raises(ScenarioError, match=r"without graph\.degree"):
+        load_scenario("huge", {"graph.degree": None})
+
+
 def test_unset_density_fields_are_not_dumped():
     sc = load_scenario("paper-catastrophic")
     data = sc.to_dict()

@@ -60,8 +60,11 @@ Degree = Annotated[float, Field(ge=0.0, le=MAX_DEGREE)]
 
 
 MAX_NODES = 20_000
-"""Largest graph: without ``graph.degree`` generating it draws one uniform per node pair (400M at
-this size, seconds); plans hold ``(sites + 1, nodes)`` tables (12 bytes an entry)."""
+"""Largest graph without ``graph.degree``: generating it draws one uniform per node pair (400M at
+this size, seconds)."""
+MAX_NODES_BY_DEGREE = 1_000_000
+"""Largest graph with ``graph.degree`` (``O(nodes * degree)`` to generate; plans hold
+``(sites + 1, nodes)`` tables, 12 bytes an entry)."""
 MAX_ROBOTS = 1_000_000
 """Largest swarm (about 200 bytes of arrays per robot, and a plan row per robot and tick)."""
 MAX_TICKS = 1_000_000
@@ -257,8 +260,9 @@ class Scenario(_Model):
     nodes: int = Field(
         200,
         ge=2,
-        le=MAX_NODES,
-        description="without graph.degree the generator draws a uniform per node pair (n^2)",
+        le=MAX_NODES_BY_DEGREE,
+        description=f"at most {MAX_NODES} without graph.degree (the generator then draws a "
+        "uniform per node pair, n^2)",
     )
     size: int = Field(500, gt=0, le=2**31)
     robots: int = Field(50, gt=0, le=MAX_ROBOTS)
@@ -296,6 +300,11 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
+        if self.graph.degree is None and self.nodes > MAX_NODES:
+            raise ValueError(
+                f"nodes: must be <= {MAX_NODES} without graph.degree (the generator would draw "
+                f"a uniform per node pair); set graph.degree for larger graphs"
+            )
         if self.n_sites >= self.nodes:
             raise ValueError(f"graph.sites: must be < nodes ({self.n_sites} >= {self.nodes})")
         for i, event in enumerate(self.damage):

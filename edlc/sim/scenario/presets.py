@@ -69,6 +69,16 @@ PRESETS: dict[str, dict[str, Any]] = {
         "graph": {"degree": 20.0, "sites": 500},
         "teacher_map": {"extra_degree": 9.0},
     },
+    "huge": {
+        "name": "huge",
+        "description": "Scale benchmark: 100,000 nodes at 20 edges per node, 100,000 robots.",
+        "nodes": 100_000,
+        "robots": 100_000,
+        "episodes": 10,
+        "ticks": 250,
+        "graph": {"degree": 20.0, "sites": 500},
+        "teacher_map": {"extra_degree": 9.0},
+    },
 }
 """Raw preset data (defaults of :class:`~edlc.sim.scenario.model.Scenario` fill the rest)."""
 

@@ -168,3 +168,22 @@ def test_a_recorded_window_holds_the_largest_tick(tmp_path: Any, monkeypatch: An
     monkeypatch.setattr(segments, "RECORD_ROWS", 1)
     narrow = _recording(config, tmp_path / "narrow.mcap", True, monkeypatch)
     assert narrow == wide
+
+
+def test_poses_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeypatch: Any) -> None:
+    """``recording.poses_every``: poses at the multiples of K, the same file both ways."""
+    from edlc.record import read_run
+
+    config = RunConfig(
+        scenario=small(episodes=2, **{"recording.poses_every": 7}),
+        teachers=("oracle", "dp-black"),
+        mix=True,
+        engine="compiled",
+    )
+    by_tick = _recording(config, tmp_path / "tick.mcap", False, monkeypatch)
+    in_segments = _recording(config, tmp_path / "segments.mcap", True, monkeypatch)
+    assert in_segments == by_tick
+    run_ = read_run(tmp_path / "segments.mcap")
+    ticks = sorted(set(run_.frame("/swarm/poses")["tick"].tolist()))
+    assert ticks == list(range(0, 2 * config.scenario.ticks, 7))
+    assert run_.topics["/swarm/state"].count == 2 * config.scenario.ticks

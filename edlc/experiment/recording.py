@@ -165,7 +165,8 @@ class RunRecorder:
             y=y if continuous else None,
             heading=heading,
         )
-        rec.poses(tick, x, y, swarm=s)
+        if tick % self.config.scenario.poses_every == 0:
+            rec.poses(tick, x, y, swarm=s)
         if step.robot.size:
             rec.rewards(
                 tick, episode=episode, robot=step.robot, kind=step.kind, value=step.value, swarm=s

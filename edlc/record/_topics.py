@@ -285,6 +285,7 @@ class TopicWriters(WriterBase):
         x: np.ndarray,
         y: np.ndarray,
         events: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        poses_every: int = 1,
     ) -> list[list[Entry]]:
         """Encode, not write, the state, poses and reward events of a swarm over ``W`` ticks.
 
@@ -301,6 +302,7 @@ class TopicWriters(WriterBase):
             x, y: ``(W, N)`` the robots' positions (the poses).
             events: ``(start, robot, kind, value)``: tick ``k``'s reward events are
                 ``start[k] .. start[k + 1] - 1`` of the other three.
+            poses_every: Poses only at the ticks that are multiples of this.
 
         Returns:
             Per tick, its messages in the order the per-tick methods write them.
@@ -317,15 +319,23 @@ class TopicWriters(WriterBase):
         scalars = np.stack([ticks, np.full(w, episode), np.full(w, swarm)], axis=1)
         states = _encode(scalars, _STATE_TAGS, _STATE_FIELDS, flats, offsets, w)
         # poses: timestamp and template as is, then the float32 points (z = 0)
-        points = np.zeros((w, n, 3), POINT_DTYPE)
-        points[:, :, 0] = x
-        points[:, :, 1] = y
-        heads = [timestamp_bytes(int(t) * self.dt_ns) + _template("world") for t in ticks.tolist()]
-        head_offsets = np.zeros(w + 1, np.int64)
+        posed = np.flatnonzero(ticks % poses_every == 0)
+        p = posed.size
+        points = np.zeros((p, n, 3), POINT_DTYPE)
+        points[:, :, 0] = x[posed]
+        points[:, :, 1] = y[posed]
+        heads = [timestamp_bytes(int(t) * self.dt_ns) + _template("world")
+                 for t in ticks[posed].tolist()]  # fmt: skip
+        head_offsets = np.zeros(p + 1, np.int64)
         np.cumsum([len(h) for h in heads], out=head_offsets[1:])
         flats = [np.frombuffer(b"".join(heads), np.uint8), points.reshape(-1).view(np.uint8)]
-        offsets = np.stack([head_offsets, np.arange(w + 1, dtype=np.int64) * (n * 12)])
-        poses = _encode(np.zeros((w, 0), np.int64), _NO_SCALARS, _POSE_FIELDS, flats, offsets, w)
+        offsets = np.stack([head_offsets, np.arange(p + 1, dtype=np.int64) * (n * 12)])
+        poses = (
+            _encode(np.zeros((p, 0), np.int64), _NO_SCALARS, _POSE_FIELDS, flats, offsets, p)
+            if p
+            else []
+        )
+        pose_of = dict(zip(posed.tolist(), range(p), strict=True))
         # reward events: the ticks that have some
         start, robot, kind, value = events
         has = np.flatnonzero(np.diff(start) > 0)
@@ -347,10 +357,10 @@ class TopicWriters(WriterBase):
         poses_topic = S.poses_topic(swarm)
         out: list[list[Entry]] = []
         for k, tick in enumerate(ticks.tolist()):
-            out.append([
-                (S.STATE_TOPIC, S.SwarmState, tick, states[k], episode),
-                (poses_topic, S.PointCloud, tick, poses[k], None),
-            ])  # fmt: skip
+            row: list[Entry] = [(S.STATE_TOPIC, S.SwarmState, tick, states[k], episode)]
+            if k in pose_of:
+                row.append((poses_topic, S.PointCloud, tick, poses[pose_of[k]], None))
+            out.append(row)
         for j, k in enumerate(has.tolist()):
             out[k].append((S.REWARDS_TOPIC, S.RewardEvents, int(ticks[k]), rewards[j], episode))
         return out

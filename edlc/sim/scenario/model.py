@@ -42,6 +42,7 @@ __all__ = [
     "ChannelParams",
     "DamageEvent",
     "GraphParams",
+    "RecordingParams",
     "Scenario",
     "ScenarioError",
     "StudentParams",
@@ -161,6 +162,17 @@ class ChannelParams(_Model):
     bandwidth: int | None = Field(None, gt=0, description="next-hop entries per plan message")
 
 
+class RecordingParams(_Model):
+    """What a recording keeps of the per-tick topics (for large swarms)."""
+
+    poses_every: int = Field(
+        1,
+        ge=1,
+        le=MAX_TICKS,
+        description="write /swarm/poses every this many ticks (the ticks that are multiples)",
+    )
+
+
 class DamageEvent(_Model):
     """Damage to the world after an episode (``after_episode``) or every N (``every``).
 
@@ -255,6 +267,8 @@ class Scenario(_Model):
         500
     """
 
+    _OMIT_UNSET = ("recording",)
+
     name: str = Field(min_length=1)
     description: str = ""
     nodes: int = Field(
@@ -284,6 +298,9 @@ class Scenario(_Model):
     damage: tuple[DamageEvent, ...] = Field((), strict=False)  # TOML gives an array
     students: StudentParams = StudentParams()
     channel: ChannelParams = ChannelParams()
+    recording: RecordingParams | None = Field(
+        None, description="what the recording keeps (default: every topic at every tick)"
+    )
     physics: dict[str, Any] = Field(
         default_factory=dict,
         description="physics world settings (edlc.sim.scenario.physics.PhysicsParams)",
@@ -316,6 +333,11 @@ class Scenario(_Model):
                 f"simulated time, not {self.total_ticks * self.dt:.3g} s"
             )
         return self
+
+    @property
+    def poses_every(self) -> int:
+        """Ticks between two ``/swarm/poses`` messages (``recording.poses_every``, default 1)."""
+        return 1 if self.recording is None else self.recording.poses_every
 
     @property
     def dt_ns(self) -> int:

@@ -23,6 +23,9 @@ batched XBT evaluator):
   unrecorded (it plays tick by tick: its Q-tables are not in the segments).
 * ``python_calls``: Python function calls per tick of paper-static on the compiled engine,
   unrecorded and recorded (``sys.setprofile``; the goal is none on the common path).
+* ``huge`` (only with ``--huge``, instead of the rest): ``-s huge``, one episode, unrecorded and
+  recorded, each in a fresh process: robot-ticks/s, the MCAP's size (and per million
+  robot-ticks, as every case reports it) and the process's peak resident memory.
 * ``original``: with ``--original`` and luajit present, the paper's original code on the same
   scenario (``../shared/original/run-original.sh default``, 100 x 250 ticks, 50 robots, about 5
   minutes), else the reference figure measured on this kind of machine
@@ -33,8 +36,8 @@ batched XBT evaluator):
 ``wall_seconds`` is what :func:`~edlc.experiment.run` reports (the episodes, without building the
 world); ``setup_seconds`` is the rest (graph generation, teacher maps, first plans).
 
-Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--original] [--profile EPISODES]
-[--calls]``.
+Usage: ``.venv/bin/python benchmarks/simulate.py [--quick] [--original] [--huge]
+[--profile EPISODES] [--calls]``.
 ``--quick`` runs 10 paper-static episodes, 2 of the others (``large`` at 25 ticks); ``--profile N``
 instead profiles (cProfile) the recorded paper-static run with the compiled engine for N episodes
 and prints the top functions by own time and by cumulative time; ``--calls`` only counts the Python
@@ -129,6 +132,7 @@ def _case(
         "robot_ticks_per_s": round(result.robot_ticks / result.wall_seconds),
         "us_per_tick": round(result.wall_seconds / ticks * 1e6, 1),
         "mcap_mb": round(size / 1e6, 2),
+        "mcap_mb_per_million_robot_ticks": round(size / result.robot_ticks, 2),
         "first_reward": round(result.episodes[0].reward[result.teacher_names[0]]),
         "last_reward": round(result.episodes[-1].reward[result.teacher_names[0]]),
     }
@@ -142,6 +146,43 @@ def _case(
         row["plan_seconds_max"] = round(max(in_episodes, default=0.0), 3)
         row["plan_share_of_episodes"] = round(sum(in_episodes) / result.wall_seconds, 3)
     return row
+
+
+_HUGE = """
+import json, resource, sys, tempfile, time
+from pathlib import Path
+from edlc.experiment import RunConfig, run
+from edlc.sim.scenario import load_scenario
+recorded = sys.argv[1] == "recorded"
+config = RunConfig(scenario=load_scenario("huge", {"episodes": 1}))
+with tempfile.TemporaryDirectory() as tmp:
+    out = Path(tmp) / "huge.mcap" if recorded else None
+    started = time.perf_counter()
+    result = run(config, out)
+    total = time.perf_counter() - started
+    size = out.stat().st_size if out else 0
+print(json.dumps({
+    "case": "huge", "recorded": recorded, "robots": 100_000, "ticks": result.ticks,
+    "wall_seconds": round(result.wall_seconds, 2),
+    "setup_seconds": round(total - result.wall_seconds, 2),
+    "robot_ticks_per_s": round(result.robot_ticks / result.wall_seconds),
+    "mcap_mb": round(size / 1e6, 1),
+    "mcap_mb_per_million_robot_ticks": round(size / result.robot_ticks, 2),
+    "peak_rss_gb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 2),
+}))
+"""
+
+
+def _huge() -> list[dict[str, Any]]:
+    """``-s huge``, 1 episode, unrecorded and recorded, each in a fresh process (its peak RSS)."""
+    rows = []
+    for label in ("unrecorded", "recorded"):
+        done = subprocess.run(
+            [sys.executable, "-c", _HUGE, label], check=True, capture_output=True, text=True
+        )
+        rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        print(rows[-1], flush=True)
+    return rows
 
 
 def _original(measure: bool) -> dict[str, Any]:
@@ -250,6 +291,9 @@ def _profile(episodes: int, top: int = 25) -> dict[str, Any]:
 
 
 def main(argv: list[str]) -> None:
+    if "--huge" in argv:
+        print(json.dumps({"benchmark": "simulate", "huge": _huge()}))
+        return
     if "--original-only" in argv:
         print(json.dumps(_original(True)))
         return

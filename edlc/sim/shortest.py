@@ -19,10 +19,15 @@ another, and this module's kernel computes the same numbers, bit for bit, with l
   releases the GIL), which changes nothing in the results.
 
 Small problems (fewer than :data:`KERNEL_MIN_WORK` target x edge steps) and runs without numba
-(``EDLC_NO_JIT=1``) call scipy directly. The last large result is kept: asked again for the same
-graph object (graphs are immutable) and targets, e.g. by a DP teacher that received no samples
-or by teachers sharing one map, :func:`reverse_dijkstra` returns copies of it. Only ``+`` and
-comparisons touch the costs (the same bits on every CPU).
+(``EDLC_NO_JIT=1``) call scipy directly. The threshold is low enough that a paper-scale plan (11
+targets on about 4,000 edges) takes the kernel: there scipy's per-call work (a transposed copy of
+the matrix, its index checks) cost more than the search (1.1 ms a plan against 0.6 ms measured),
+and ``dp-black`` plans 2,500 times a run. The reversed graph is built by a compiled counting sort
+and the targets' round-trip hops (:func:`round_trip_hops`) by a compiled loop, for the same reason.
+The last kernel result is kept: asked again for the same graph object (graphs are immutable) and
+targets, e.g. by a DP teacher that received no samples or by teachers sharing one map,
+:func:`reverse_dijkstra` returns copies of it. Only ``+`` and comparisons touch the costs (the same
+bits on every CPU).
 """
 
 from __future__ import annotations
@@ -36,9 +41,9 @@ import numpy as np
 from edlc._jit import JIT, announce_compile, njit
 from edlc.sim.graph import NavGraph
 
-__all__ = ["KERNEL_MIN_WORK", "MAX_THREADS", "reverse_dijkstra"]
+__all__ = ["KERNEL_MIN_WORK", "MAX_THREADS", "reverse_dijkstra", "round_trip_hops"]
 
-KERNEL_MIN_WORK = 2_000_000
+KERNEL_MIN_WORK = 20_000
 """Targets x edges from which the compiled kernel is used (below: scipy, no compile)."""
 
 MAX_THREADS = 4
@@ -114,12 +119,78 @@ def _scipy(graph: NavGraph, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def _reversed(graph: NavGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The reversed graph in CSR form: for each node, the tails and costs of its in-edges."""
-    order = np.argsort(graph.indices, kind="stable")
-    counts = np.bincount(graph.indices, minlength=graph.n_nodes)
-    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    tails = graph.src[order].astype(np.int32)
-    return indptr, tails, np.ascontiguousarray(graph.cost[order], dtype=np.float64)
+    """The reversed graph in CSR form: for each node, the tails and costs of its in-edges.
+
+    In-edges in edge order (a stable counting sort by head; compiled, one pass over the edges).
+    """
+    n, m = graph.n_nodes, graph.n_edges
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    tails = np.empty(m, dtype=np.int32)
+    costs = np.empty(m, dtype=np.float64)
+    fill = np.empty(n, dtype=np.int64)
+    _reverse_csr(graph.indptr, graph.indices, graph.cost, indptr, tails, costs, fill)
+    return indptr, tails, costs
+
+
+@njit
+def _reverse_csr(indptr, indices, cost, rindptr, tails, rcosts, fill):
+    """The reversed CSR of ``(indptr, indices, cost)`` into ``rindptr``, ``tails``, ``rcosts``.
+
+    ``rindptr`` comes zeroed (``n + 1`` entries); ``fill`` is ``(n,)`` scratch.
+    """
+    n = indptr.shape[0] - 1
+    for e in range(indices.shape[0]):
+        rindptr[indices[e] + 1] += 1
+    for v in range(n):
+        rindptr[v + 1] += rindptr[v]
+        fill[v] = rindptr[v]
+    for u in range(n):
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            i = fill[v]
+            fill[v] = i + 1
+            tails[i] = u
+            rcosts[i] = cost[e]
+    return 0
+
+
+def round_trip_hops(
+    graph: NavGraph, targets: np.ndarray, dist: np.ndarray, next_hop: np.ndarray
+) -> None:
+    """Set ``next_hop[k, targets[k]]`` to the best round-trip neighbour of each target, in place.
+
+    That is the out-neighbour ``w`` of ``t`` minimising ``cost(t, w) + dist[k, w]``, the first in
+    edge order on ties (``np.argmin``), -1 if no round trip exists (see :mod:`edlc.teachers.plan`).
+    Compiled when numba is in use, else a loop over the targets with numpy.
+    """
+    targets = np.asarray(targets, dtype=np.int64).reshape(-1)
+    if JIT:
+        _round_trip_rows(graph.indptr, graph.indices, graph.cost, targets, dist, next_hop)
+        return
+    for k, t in enumerate(targets.tolist()):
+        lo, hi = graph.indptr[t], graph.indptr[t + 1]
+        if hi > lo:
+            around = graph.cost[lo:hi] + dist[k, graph.indices[lo:hi]]
+            best = int(np.argmin(around))
+            next_hop[k, t] = graph.indices[lo + best] if np.isfinite(around[best]) else -1
+        else:
+            next_hop[k, t] = -1
+
+
+@njit
+def _round_trip_rows(indptr, indices, cost, targets, dist, next_hop):
+    """:func:`round_trip_hops` compiled: the first strict minimum of ``cost + dist`` per target."""
+    for k in range(targets.shape[0]):
+        t = targets[k]
+        best = -1
+        best_value = np.inf
+        for e in range(indptr[t], indptr[t + 1]):
+            value = cost[e] + dist[k, indices[e]]
+            if value < best_value:
+                best_value = value
+                best = indices[e]
+        next_hop[k, t] = best
+    return 0
 
 
 def _row_chunks(k: int) -> list[tuple[int, int]]:

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from edlc.sim.graph import NavGraph
-from edlc.sim.shortest import reverse_dijkstra
+from edlc.sim.shortest import reverse_dijkstra, round_trip_hops
 
 __all__ = [
     "DEFAULT_MOVE_NODE",
@@ -66,14 +66,7 @@ def shortest_to_targets(
     if targets.size == 0:
         return np.zeros((0, n)), np.zeros((0, n), np.int32)
     dist, next_hop = reverse_dijkstra(graph, targets)
-    for k, t in enumerate(targets.tolist()):
-        lo, hi = graph.indptr[t], graph.indptr[t + 1]
-        if hi > lo:
-            around = graph.cost[lo:hi] + dist[k, graph.indices[lo:hi]]
-            best = int(np.argmin(around))
-            next_hop[k, t] = graph.indices[lo + best] if np.isfinite(around[best]) else -1
-        else:
-            next_hop[k, t] = -1
+    round_trip_hops(graph, targets, dist, next_hop)
     return dist, next_hop
 
 

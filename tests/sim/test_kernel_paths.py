@@ -9,7 +9,8 @@ engines, so they also run quickly as plain Python (``EDLC_NO_JIT=1``, the covera
   "no teacher"), with and without exploration (``explore=False``);
 * a RUNNING return drive whose robot no longer carries anything (``when carrying`` fails when the
   branch resumes: the choice goes on with the explore branch);
-* the shortest-path kernel as Python: scipy's results, ties included, on threads and from its cache.
+* the shortest-path kernel as Python: scipy's results, ties included, on threads and from its cache;
+  the reversed CSR and the targets' round-trip hops against numpy.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from test_physics_engines import CROWDED, ENGINES, PhysicsRig, small_graph
 from test_physics_engines import assert_same as assert_same_physics
 from test_rescue_engines import assert_same, snapshot
 from test_rescue_q_engines import assert_same_q
-from test_shortest import assert_same_as_scipy, tied_graphs
+from test_shortest import assert_plan_helpers_exact, assert_same_as_scipy, tied_graphs
 
 from edlc.codes import Activity
 from edlc.sim import shortest
@@ -131,6 +132,15 @@ def test_the_dijkstra_kernel_as_written_gives_scipys_results(graph) -> None:
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(shortest, "JIT", True)
         assert_same_as_scipy(graph, np.arange(graph.n_nodes))
+
+
+@settings(max_examples=60, deadline=None)
+@given(tied_graphs(), st.randoms(use_true_random=False))
+def test_the_plan_helpers_as_written_equal_numpy(graph, rnd) -> None:
+    targets = np.array([rnd.randrange(graph.n_nodes) for _ in range(rnd.randint(1, 5))])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(shortest, "JIT", True)
+        assert_plan_helpers_exact(graph, targets)
 
 
 def test_the_dijkstra_kernel_splits_rows_over_threads_and_serves_its_last_result() -> None:

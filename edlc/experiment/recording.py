@@ -50,8 +50,8 @@ class RunRecorder:
         self.parts = parts
         self.snapshot_every = snapshot_every
         self._serials: dict[int, NavGraph] = {}
-        self._targets: np.ndarray | None = None  # the world's targets that _target_nodes is of
-        self._target_nodes = np.full(1, -1, np.int32)
+        self._targets: np.ndarray | None = None  # the world's targets that _target_table is of
+        self._target_table = np.full(1, -1, np.int32)
         self._robot_addresses: list[str] = []
 
     def attach(self) -> None:
@@ -116,7 +116,7 @@ class RunRecorder:
                 model_error=float(teacher.model_error),
             )
 
-    def _target_node(self, target: np.ndarray) -> np.ndarray:
+    def target_nodes(self, target: np.ndarray) -> np.ndarray:
         """The node of each robot's target (``-1``: none), by one lookup.
 
         The table is the world's targets and a last entry ``-1``, which target ``-1`` finds.
@@ -124,8 +124,8 @@ class RunRecorder:
         targets = self.parts.world.targets
         if self._targets is not targets:
             self._targets = targets
-            self._target_nodes = np.append(targets, -1).astype(np.int32)
-        return self._target_nodes.take(target)
+            self._target_table = np.append(targets, -1).astype(np.int32)
+        return self._target_table.take(target)
 
     def tick(self, swarm: Swarm, step: Step, tick: int, episode: int) -> None:
         """Every per-tick topic of one swarm, in the order of the file (its state as it is now)."""
@@ -155,7 +155,7 @@ class RunRecorder:
             tick,
             episode=episode,
             node=node,
-            target=self._target_node(target),
+            target=self.target_nodes(target),
             carrying=carrying,
             teacher=step.teacher,
             reward=step.reward,
@@ -202,10 +202,6 @@ class RunRecorder:
         from edlc.record import Recorder
 
         return type(self.rec) is Recorder or bool(getattr(type(self.rec), "batch_writes", False))
-
-    def target_nodes(self, target: np.ndarray) -> np.ndarray:
-        """The node of each target index (``-1``: none), as ``/swarm/state`` records them."""
-        return self._target_node(target)
 
     def _robot_address(self, robot: int) -> str:
         """``robot/<r>`` (made once per robot number)."""

@@ -14,7 +14,7 @@ import numpy as np
 from edlc.record import schemas as S
 from edlc.record._teacher_message import _string, encode_teacher_message
 from edlc.record._topics import _ENC, _STATE_TAGS, Entry, WriterBase, _codes, _encode, _same_length
-from edlc.record._wire import encode_varint
+from edlc.record._wire import length_delimited
 from edlc.record.errors import InvalidRecordError
 
 __all__ = ["LearningWriters"]
@@ -56,7 +56,7 @@ _SAMPLE_TEACHER: dict[str, bytes] = {}
 def _teacher_field(name: str) -> bytes:
     """The whole ``teacher`` field (4) of a sample batch."""
     raw = name.encode()
-    return b"\x22" + encode_varint(len(raw)) + raw if raw else b""
+    return length_delimited(b"\x22", raw) if raw else b""
 
 
 class LearningWriters(WriterBase):

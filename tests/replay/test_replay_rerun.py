@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from replay_synth import TEACHERS, SynthRun
 from typer.testing import CliRunner
+from viewer_shots import screenshot
 
 from edlc.cli.app import app
 from edlc.record import read_run
@@ -223,22 +224,8 @@ def test_rrd_into_a_missing_directory_is_one_line(synth: SynthRun, tmp_path: Pat
 def test_screenshot_with_the_headless_viewer(synth: SynthRun, tmp_path: Path) -> None:
     from PIL import Image
 
-    icds = (
-        [
-            p
-            for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d")
-            for p in Path(d).glob("*.json")
-        ]
-        if sys.platform.startswith("linux")
-        else [None]
-    )
-    if not icds:
-        pytest.skip("no Vulkan driver (e.g. apt-get install mesa-vulkan-drivers)")
     png = tmp_path / "view.png"
-    r = runner.invoke(app, ["replay", str(synth.path), "--screenshot", str(png)])
-    if r.exit_code != 0 and re.search(r"adapter|vulkan|wgpu", r.stderr, re.IGNORECASE):
-        pytest.skip(f"no graphics adapter for the headless viewer: {r.stderr.strip()}")
-    assert r.exit_code == 0, r.output
+    screenshot(synth.path, png)
     with Image.open(png) as img:
         assert img.size == (1600, 900)
         colors = img.convert("RGB").getcolors(maxcolors=1 << 16)

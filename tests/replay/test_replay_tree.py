@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 from typer.testing import CliRunner
+from viewer_shots import screenshot, skip_without_vulkan
 
 from edlc.cli.app import app
 from edlc.record import read_run
@@ -302,26 +303,11 @@ def test_labels_of_the_other_composites() -> None:
 
 
 def test_the_tree_panel_in_a_headless_screenshot(traced: Path, tmp_path: Path) -> None:
-    import sys
 
     from PIL import Image
 
-    icds = (
-        [
-            p
-            for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d")
-            for p in Path(d).glob("*.json")
-        ]
-        if sys.platform.startswith("linux")
-        else [None]
-    )
-    if not icds:
-        pytest.skip("no Vulkan driver (e.g. apt-get install mesa-vulkan-drivers)")
     png = tmp_path / "view.png"
-    r = runner.invoke(app, ["replay", str(traced), "--screenshot", str(png)])
-    if r.exit_code != 0 and re.search(r"adapter|vulkan|wgpu", r.stderr, re.IGNORECASE):
-        pytest.skip(f"no graphics adapter for the headless viewer: {r.stderr.strip()}")
-    assert r.exit_code == 0, r.output
+    screenshot(traced, png)
     with Image.open(png) as img:
         pixels = np.asarray(img.convert("RGB"), dtype=np.int64)
     panel = pixels[60:860, 540:1190]  # the middle column of the default layout: the tree
@@ -342,8 +328,7 @@ def test_the_tree_panel_in_the_live_view(tmp_path: Path) -> None:
 
     from edlc.replay.rerun.export import _free_port, _viewer_binary
 
-    if not any(Path("/usr/share/vulkan/icd.d").glob("*.json")):
-        pytest.skip("no Vulkan driver (e.g. apt-get install mesa-vulkan-drivers)")
+    skip_without_vulkan()
     port = _free_port()
     url = f"rerun+http://127.0.0.1:{port}/proxy"
     cmd = [str(_viewer_binary()), "--headless", "--hide-welcome-screen", "--port", str(port),

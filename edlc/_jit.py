@@ -2,9 +2,15 @@
 
 Kernels are compiled with numba's defaults that keep results bit-exact on every CPU (design §10,
 ``docs/xbt-semantics.md``): no ``fastmath`` (so no reassociation and no FMA contraction), no
-``parallel`` (no reductions whose order depends on threads), no math library calls (the kernels
-use only ``+ - *``, comparisons and truncation, which IEEE 754 fixes to the bit).
-``@njit(inline="always")`` marks a helper that numba pastes into the kernels calling it.
+``parallel`` unless asked (below), no math library calls (the kernels use only ``+ - *``,
+comparisons and truncation, which IEEE 754 fixes to the bit). ``@njit(inline="always")`` marks a
+helper that numba pastes into the kernels calling it.
+
+``@njit(parallel=True)`` is for a kernel whose only parallel loop is a :data:`prange` over blocks
+of robots fixed by the kernel (never by the thread count), where each block writes only its own
+slots and anything shared is combined afterwards in block order: no reduction, no order that
+depends on the threads, so the results are the same bits for any ``NUMBA_NUM_THREADS``
+(``tests/test_threads.py``).
 
 Compiled code is cached on disk, in a folder that cannot go stale. numba's own ``cache=True``
 keys a kernel on its own source file only, but a kernel also bakes in what it reads from other
@@ -40,7 +46,14 @@ from typing import Any, Literal, TypeVar, overload
 
 from edlc._version import version
 
-__all__ = ["JIT", "JIT_UNAVAILABLE", "announce_compile", "njit", "set_compile_notice"]
+__all__ = [
+    "JIT",
+    "JIT_UNAVAILABLE",
+    "announce_compile",
+    "njit",
+    "prange",
+    "set_compile_notice",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 Inline = Literal["never", "always"]
@@ -60,6 +73,9 @@ else:
 JIT = JIT_UNAVAILABLE is None
 """Whether :func:`njit` compiles (False under ``EDLC_NO_JIT=1``)."""
 
+prange: Any = numba.prange if JIT else range
+"""numba's parallel ``range`` in a ``parallel=True`` kernel (plain ``range`` without numba)."""
+
 _EDLC_ROOT = os.path.dirname(os.path.abspath(__file__))
 _FOLDER = re.compile(r"jit-[0-9a-f]{16}")
 _PRUNE_AFTER_S = 600.0
@@ -67,13 +83,19 @@ _PRUNE_AFTER_S = 600.0
 
 
 @overload
-def njit(fn: F, *, inline: Inline = "never", refcounts: bool = True) -> F: ...
+def njit(
+    fn: F, *, inline: Inline = "never", refcounts: bool = True, parallel: bool = False
+) -> F: ...
 @overload
 def njit(
-    fn: None = None, *, inline: Inline = "never", refcounts: bool = True
+    fn: None = None, *, inline: Inline = "never", refcounts: bool = True, parallel: bool = False
 ) -> Callable[[F], F]: ...
 def njit(
-    fn: F | None = None, *, inline: Inline = "never", refcounts: bool = True
+    fn: F | None = None,
+    *,
+    inline: Inline = "never",
+    refcounts: bool = True,
+    parallel: bool = False,
 ) -> F | Callable[[F], F]:
     """Compile ``fn`` with numba (``nopython``, cached, no fastmath), or return it as it is.
 
@@ -87,15 +109,17 @@ def njit(
       is otherwise an atomic increment and decrement, which in the loops over robots and
       candidates cost 3x the work (measured on the graph kernel: 11.4 us a tick against 3.8).
       A kernel that allocates fails to compile with it (a typing error, never a silent one).
+    * ``parallel=True``: its :data:`prange` loops run on numba's threads (see the module for the
+      rule that keeps their results independent of the thread count).
 
     The disk cache is keyed by the package's source files (see the module).
     """
     if fn is None:
-        return functools.partial(njit, inline=inline, refcounts=refcounts)
+        return functools.partial(njit, inline=inline, refcounts=refcounts, parallel=parallel)
     if not JIT:
         return fn
     options: dict[str, Any] = {"inline": inline, "_nrt": refcounts}  # (_nrt: not in the stubs)
-    kernel: Any = numba.njit(fastmath=False, parallel=False, nogil=True, **options)(fn)
+    kernel: Any = numba.njit(fastmath=False, parallel=parallel, nogil=True, **options)(fn)
     with contextlib.suppress(RuntimeError):  # no writable place: compiled in every process
         kernel._cache = _KeyedCache(fn)
     return kernel

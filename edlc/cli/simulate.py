@@ -173,6 +173,17 @@ def simulate(
             rich_help_panel=TEACHERS_PANEL,
         ),
     ] = Engine.auto,
+    threads: Annotated[
+        str | None,
+        typer.Option(
+            help="Threads of the tick kernel: auto (parallel blocks of robots from 1,024 robots, "
+            "on NUMBA_NUM_THREADS threads), 1 (serial) or N (blocks on N threads). The same "
+            "bits for any choice.",
+            envvar="EDLC_THREADS",
+            metavar="auto|N",
+            rich_help_panel=TEACHERS_PANEL,
+        ),
+    ] = None,
     out: Annotated[
         Path | None,
         typer.Option(
@@ -259,6 +270,7 @@ def simulate(
             }
         )
     from edlc.experiment import RunConfig, run
+    from edlc.experiment.threads import set_threads
     from edlc.lifecycle.registry import open_registry
     from edlc.teachers.factory import parse_teacher_list
     from edlc.xbt.io import load
@@ -280,6 +292,7 @@ def simulate(
         seed=seed,
     )
     teachers = parse_teacher_list(teacher or ["dp"])
+    set_threads(threads)
     kwargs: dict[str, Any] = {} if design is None else {"design": load(design)}
     config = RunConfig(
         scenario=sc,

@@ -24,8 +24,10 @@ import numpy as np
 
 from edlc.codes import MessageKind
 from edlc.experiment.parts import Step
+from edlc.experiment.threads import parallel_tree
 from edlc.experiment.tick_kernel import DONE, GROW_LOG, GROW_SAMPLES, run_ticks
 from edlc.sim.rescue.compiled import CompiledRescue
+from edlc.sim.rescue.kernels import blocks_for
 from edlc.sim.rescue.samples import Samples
 from edlc.teachers.base import SteadyTeacher
 from edlc.teachers.offers import MIN_RATE
@@ -36,13 +38,17 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.experiment.recording import RunRecorder
     from edlc.record._topics import Entry
 
-__all__ = ["RECORD_ROWS", "RECORD_WINDOW", "TickSegments", "play_ticks", "segments_for",
+__all__ = ["LOG_ROWS", "RECORD_ROWS", "RECORD_WINDOW", "TickSegments", "play_ticks", "segments_for",
            "why_not_segments"]  # fmt: skip
 
 _PLAN = int(MessageKind.PLAN)
 
 RECORD_WINDOW = 64
 """A recorded run keeps at most this many ticks before it writes them."""
+LOG_ROWS = 1 << 20
+"""An unrecorded run's hand-in log stops doubling at about this many rows (32 MB): beyond it,
+the teachers learn what it holds whenever it is full (a large swarm hands in about 10,000
+samples a tick, so that is about every hundred ticks)."""
 RECORD_ROWS = 1 << 21
 """... and room for at most about this many reward events (a window of the largest swarms is
 shorter)."""
@@ -151,6 +157,13 @@ def _write_batch(
     rec.rec.emit_batch(entries)
 
 
+def _regrown(column: np.ndarray, fill: int, room: int) -> np.ndarray:
+    """``column`` with room for ``room`` rows, its first ``fill`` kept (the rest never read)."""
+    grown = np.empty(room, column.dtype)
+    grown[:fill] = column[:fill]
+    return grown
+
+
 class TickSegments:
     """The ticks of one swarm in compiled segments (see the module).
 
@@ -181,6 +194,9 @@ class TickSegments:
         self._records = self._record_arrays(0, 1, 1, 1)
         self._message_strings: tuple[str, ...] | None = None
         self._per_robot = 0
+        self.parallel = parallel_tree(n)
+        """Whether the tree runs in parallel blocks (:mod:`~edlc.experiment.threads`)."""
+        self._blocks = blocks_for(n, 0)
 
     @staticmethod
     def _log_arrays(room: int) -> tuple[np.ndarray, ...]:
@@ -243,18 +259,29 @@ class TickSegments:
             if why == GROW_SAMPLES:
                 samples = self.swarm.robots.samples
                 samples.grow(2 * samples.capacity)
-            elif why == GROW_LOG:  # twice the room (unrecorded: after the teachers learn it)
-                if not self.recording:
-                    self._learn()
-                held = int(self.swarm.robots.samples.count.sum())
-                fill = int(self._log_fill[0])
-                room = 2 * max(held + fill, self._log[0].size)
-                self._log = tuple(
-                    np.concatenate([column[:fill], np.zeros(room - fill, column.dtype)])
-                    for column in self._log
-                )
+            elif why == GROW_LOG:
+                self._make_log_room()
             else:
                 assert why == DONE, why
+
+    def _make_log_room(self) -> None:
+        """Room in the hand-in log for the visitors of the next tick.
+
+        Unrecorded, the teachers first learn what the log holds (it is then empty); the log
+        doubles until it reaches :data:`LOG_ROWS`, and beyond that only grows to what one tick
+        hands in. Recorded, the rows of the ticks not written yet stay, and the log doubles.
+        """
+        robots = self.swarm.robots
+        at_home = robots.arrays.node == robots.world.graph.home
+        handed = int(robots.samples.count[at_home].sum())
+        size = self._log[0].size
+        if not self.recording:
+            self._learn()
+            if size >= LOG_ROWS and handed <= size:
+                return
+        fill = int(self._log_fill[0])
+        room = max(2 * size, 2 * (fill + handed))
+        self._log = tuple(_regrown(column, fill, room) for column in self._log)
 
     def finish(self, first: int, end: int) -> None:
         """After ticks ``first .. end - 1``: the teachers learn and count them; the tick is set."""
@@ -289,6 +316,8 @@ class TickSegments:
         a, world, s = robots.arrays, robots.world, robots.samples
         graph = world.graph
         events, scratch, per_robot = swarm.ticker.buffers(graph)  # type: ignore[attr-defined]
+        if self._blocks.cand.shape[1] != scratch.cand.size:
+            self._blocks = blocks_for(robots.n_robots, scratch.cand.size)
         observed = state.observed
         obs = state.obs
         for j, (r, t, damage, ticks) in enumerate(observed):
@@ -297,7 +326,7 @@ class TickSegments:
         observed.clear()
         lo, hi = TRUST_RANGE
         next_tick, why = run_ticks(
-            (tick, end, per_robot),
+            (tick, end, per_robot, self.parallel),
             (robots.random._rng, robots.random.u, school._rng),
             (
                 (a.node, a.target, a.carrying, a.teacher, a.plan, a.activity, a.reward,
@@ -312,6 +341,7 @@ class TickSegments:
                 (s.count, s.tick, s.src, s.dst, s.cost, s.failed, s.teacher),
                 tuple(events),
                 tuple(scratch),
+                tuple(self._blocks),
             ),
             (
                 state.u, state.trust, state.used, state.promised, state.baseline,

@@ -23,10 +23,10 @@ and with the same arithmetic (the school's rules are the kernels of
 
 What it cannot do comes back to Python: a teacher's plan (the caller runs only ticks in which
 no teacher plans: :meth:`~edlc.teachers.base.SteadyTeacher.quiet_ticks`), and room: the call
-returns early, before a tick, when the sample buffer or the hand-in log might overflow in it; the
-caller grows them and calls again from there. The caller (:mod:`~edlc.experiment.segments`)
-builds the arguments as plain tuples (numba dispatches them in C) in the field order of the
-structs below, which the entry point rebuilds.
+returns early, before a tick, when the sample buffer might overflow in it or the hand-in log
+cannot take its visitors' samples; the caller makes room and calls again from there. The caller
+(:mod:`~edlc.experiment.segments`) builds the arguments as plain tuples (numba dispatches them in
+C) in the field order of the structs below, which the entry point rebuilds.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from edlc._jit import njit
 from edlc.codes import Activity, MessageKind
 from edlc.experiment.tally import Tallies, _tally
 from edlc.sim.rescue import structs as S
-from edlc.sim.rescue.kernels import _rescue_tick
+from edlc.sim.rescue.kernels import _rescue_tick, rescue_tick_blocks
 from edlc.teachers.school_kernels import (
     Follows,
     Observations,
@@ -358,9 +358,9 @@ def _record_rows(k, robots, events, n_ev, tallies, records):
 
 @njit
 def _run_ticks(span, rngs, tree, school, terms, log, tallies, records):
-    first, stop, per_robot = span
+    first, stop, per_robot, parallel = span
     robot_rng, robot_u, school_rng = rngs
-    robots, world, plans, rules, samples, events, scratch = tree
+    robots, world, plans, rules, samples, events, scratch, blocks = tree
     n = robots.node.shape[0]
     home = world.home
     log_room = log.tick.shape[0]
@@ -368,14 +368,15 @@ def _run_ticks(span, rngs, tree, school, terms, log, tallies, records):
     for tick in range(first, stop):
         # -- room for this tick (else back to the caller, which grows it) --------------------
         most = 0
-        held = 0
+        handed = 0  # what this tick's visitors hand in (they are the robots at home now)
         for i in range(n):
-            held += samples.filled[i]
             if samples.filled[i] > most:
                 most = samples.filled[i]
+            if robots.node[i] == home:
+                handed += samples.filled[i]
         if most + per_robot > capacity:
             return tick, GROW_SAMPLES
-        if log.fill[0] + held > log_room:
+        if log.fill[0] + handed > log_room:
             return tick, GROW_LOG
         k = records.filled[0]
         if records.recording and (
@@ -405,9 +406,15 @@ def _run_ticks(span, rngs, tree, school, terms, log, tallies, records):
             if records.recording:
                 m = _log_visit(n_home, n_offers, school, terms, plans, records, m)
         # -- the tree, then the deliveries' judgement and the tallies -----------------------
-        n_ev, n_dropped = _rescue_tick(
-            robots, S.Tick(tick, robot_u), world, plans, rules, samples, events, scratch
-        )
+        if parallel:
+            n_ev, n_dropped = rescue_tick_blocks(
+                robots, S.Tick(tick, robot_u), world, plans, rules, samples, events, scratch,
+                blocks,
+            )  # fmt: skip
+        else:
+            n_ev, n_dropped = _rescue_tick(
+                robots, S.Tick(tick, robot_u), world, plans, rules, samples, events, scratch
+            )
         if n_dropped:
             school.n_obs[0] = deliver(
                 scratch.dropped[:n_dropped], robots.delivered, robots.damage, tick,
@@ -432,11 +439,13 @@ def run_ticks(span, rngs, tree, school, terms, log, tallies, records):
     """Play ticks ``span[0] .. span[1] - 1`` of one swarm; ``(next tick, why it returned)``.
 
     Args:
-        span: ``(first, stop, per_robot)``: the ticks, and the most samples (and reward events)
-            one robot makes in a tick (:func:`~edlc.sim.rescue.kernels.max_events_per_robot`).
+        span: ``(first, stop, per_robot, parallel)``: the ticks, the most samples (and reward
+            events) one robot makes in a tick (:func:`~edlc.sim.rescue.kernels.
+            max_events_per_robot`), and whether the tree runs in blocks on numba's threads
+            (:func:`~edlc.sim.rescue.kernels.rescue_tick_blocks`: the same results).
         rngs: ``(robots' Generator, their draws (5, N), the school's Generator)``.
         tree: The tick kernel's structs as plain tuples: ``Robots, WorldGraph, Plans, Rules,
-            SampleLog, Events, Scratch`` (:mod:`~edlc.sim.rescue.structs`).
+            SampleLog, Events, Scratch, Blocks`` (:mod:`~edlc.sim.rescue.structs`).
         school: :class:`SchoolArrays` (a plain tuple, as the next three).
         terms: :class:`TeacherTerms`.
         log: :class:`HandInLog`.
@@ -447,11 +456,11 @@ def run_ticks(span, rngs, tree, school, terms, log, tallies, records):
         The next tick to play (``span[1]`` when done) and :data:`DONE`, :data:`GROW_SAMPLES`,
         :data:`GROW_LOG` or :data:`RECORDS_FULL`.
     """
-    robots, world, plans, rules, samples, events, scratch = tree
+    robots, world, plans, rules, samples, events, scratch, blocks = tree
     return _run_ticks(
         span, rngs,
         (S.Robots(*robots), S.WorldGraph(*world), S.Plans(*plans), S.Rules(*rules),
-         S.SampleLog(*samples), S.Events(*events), S.Scratch(*scratch)),
+         S.SampleLog(*samples), S.Events(*events), S.Scratch(*scratch), S.Blocks(*blocks)),
         SchoolArrays(*school), TeacherTerms(*terms), HandInLog(*log), Tallies(*tallies),
         TickRecords(*records),
     )  # fmt: skip

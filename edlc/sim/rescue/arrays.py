@@ -18,6 +18,7 @@ from edlc.sim.rescue.samples import Samples
 __all__ = [
     "GROUPS",
     "RECENT",
+    "SAMPLE_RECORD",
     "SampleBuffer",
     "SwarmArrays",
     "TickEvents",
@@ -116,37 +117,71 @@ class TickRandom:
         self._rng.random(out=self.u)
 
 
+SAMPLE_RECORD = np.dtype(
+    [
+        ("tick", np.int64),
+        ("cost", np.float64),
+        ("src", np.int32),
+        ("dst", np.int32),
+        ("teacher", np.int32),
+        ("failed", np.bool_),
+    ],
+    align=True,
+)
+"""One held sample: 32 bytes, every field of a move in one place (one cache line per two)."""
+
+
 class SampleBuffer:
     """Per-robot buffers of the move samples a student collects until it hands them in.
 
-    A sample is one attempted move: ``(tick, src, dst, cost, failed)``. Stored as ``(N, capacity)``
-    arrays with a fill count per robot; capacity doubles when a robot's buffer is full.
+    A sample is one attempted move: ``(tick, src, dst, cost, failed)`` and the teacher whose
+    decision it followed. The samples are records (:data:`SAMPLE_RECORD`) in an ``(N, capacity)``
+    array with a fill count per robot; capacity doubles when a robot's buffer is full. The
+    attributes ``tick``, ``src``, ``dst``, ``cost``, ``failed`` and ``teacher`` are ``(N,
+    capacity)`` views of one field each, so a move writes one record, not six columns: at 10,000
+    robots that was six cache misses a move, and the kernel's largest cost (``docs/
+    performance.md``).
     """
+
+    tick: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    cost: np.ndarray
+    failed: np.ndarray
+    teacher: np.ndarray
 
     def __init__(self, n: int, capacity: int = 64) -> None:
         self.count = np.zeros(n, dtype=np.int64)
-        self.tick = np.zeros((n, capacity), dtype=np.int64)
-        self.src = np.zeros((n, capacity), dtype=np.int32)
-        self.dst = np.zeros((n, capacity), dtype=np.int32)
-        self.cost = np.zeros((n, capacity), dtype=np.float64)
-        self.failed = np.zeros((n, capacity), dtype=bool)
-        self.teacher = np.zeros((n, capacity), dtype=np.int32)
+        self._hold(np.zeros((n, capacity), dtype=SAMPLE_RECORD))
+
+    def _hold(self, records: np.ndarray) -> None:
+        """Keep ``records`` and point the field views at it."""
+        self.records = records
+        for name in SAMPLE_RECORD.names:
+            setattr(self, name, records[name])
 
     @property
     def capacity(self) -> int:
         """Samples per robot that fit before the buffers grow."""
-        return int(self.src.shape[1])
+        return int(self.records.shape[1])
 
     def grow(self, needed: int) -> None:
-        """Make room for at least ``needed`` samples per robot (capacity doubles)."""
+        """Make room for at least ``needed`` samples per robot (capacity doubles).
+
+        The new slots are zeros; the old ones are copied as bytes (a structured copy field by
+        field is ten times slower).
+        """
+        old = self.records
         cap = self.capacity
         while cap < needed:
             cap *= 2
-        for name in ("tick", "src", "dst", "cost", "failed", "teacher"):
-            old = getattr(self, name)
-            new = np.zeros((old.shape[0], cap), dtype=old.dtype)
-            new[:, : old.shape[1]] = old
-            setattr(self, name, new)
+        if cap == old.shape[1]:
+            return
+        n, width = old.shape[0], old.shape[1] * SAMPLE_RECORD.itemsize
+        new = np.zeros((n, cap), dtype=SAMPLE_RECORD)
+        if n:
+            new.view(np.uint8).reshape(n, -1)[:, :width] = old.view(np.uint8).reshape(n, -1)
+        self._hold(new)
 
     def append(
         self,

@@ -35,7 +35,9 @@ written into preallocated arrays; the caller sizes them (:func:`max_events_per_r
 
 from __future__ import annotations
 
-from edlc._jit import njit
+import numpy as np
+
+from edlc._jit import njit, prange
 from edlc.sim.rescue import structs as S
 from edlc.sim.rescue.kernel_leaves import (
     FAIL,
@@ -50,13 +52,16 @@ from edlc.sim.rescue.kernel_leaves import (
 )
 
 __all__ = [
+    "BLOCK",
     "SEEN_ANY",
     "SEEN_CAND",
     "SEEN_KEY",
+    "blocks_for",
     "max_events_per_robot",
     "register_candidates",
     "rescue_q_tick",
     "rescue_tick",
+    "rescue_tick_blocks",
 ]
 
 SEEN_KEY, SEEN_CAND, SEEN_ANY = 0, 1, 2
@@ -65,42 +70,38 @@ whether any robot had a candidate (what the batched Q-table's growth depends on)
 
 
 def max_events_per_robot(max_degree: int) -> int:
-    """Bound on one robot's reward events (and samples) in one tick of the kernels.
+    """Bound on one robot's reward events (and samples) in one tick of the graph world's kernels.
 
-    A pick-up, then at most two moves (a failed return move leads to the explore move), each
-    trying at most ``max_degree + 1`` candidates (the real out-edges and a planned hop that is not
-    one).
+    A pick-up, then at most two moves (a failed return move leads to the explore move). A move
+    tries candidates until one moves, and in the graph world only one can fail: the planned hop
+    when it is not a real edge (``cand_edge`` -1, :func:`~edlc.sim.rescue.kernel_leaves.
+    candidate_edges`; ``go`` over a real edge always arrives). So a move writes at most
+    ``min(max_degree + 1, 2)`` samples and events, whatever the degree: 5 in all. (The bound
+    sizes the event buffers and the room checks; ``tests/test_threads.py`` counts the largest
+    per tick on worlds with phantom edges, damage and exploration.)
     """
-    return 1 + 2 * (max_degree + 1)
+    return 1 + 2 * min(max_degree + 1, 2)
 
 
 @njit(refcounts=False)
-def _rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
-    """Tick the rescue tree of every robot, its home visit done (by the school, before the call).
-
-    A robot at home is in the home branch: its visit is done, so only the drop-off is left
-    (``when carrying: drop_off``; the school judges its teachers after the call: the robots in
-    ``scratch.dropped``); one that carries nothing goes on.
+def _rescue_robots(lo, hi, robots, tick, world, plans, rules, samples, events, scratch, at):  # noqa: D417
+    """The rescue tree of robots ``lo .. hi - 1`` (see :func:`_rescue_tick`), in robot order.
 
     Args:
-        robots: The swarm's arrays, updated in place.
-        tick: The tick number and its draws.
-        world: Home, the victim sites, the targets and the true graph.
-        plans: The plan book's tables and the teachers' live exploration rates.
-        rules: The swarm's rules and the students' options.
-        samples: The sample buffer (sized by the caller).
-        events: Output: the reward events, in robot order.
-        scratch: Output ``status`` and ``dropped``; scratch ``cand``, ``cand_edge``.
+        lo, hi: The robots.
+        robots, tick, world, plans, rules, samples, events, scratch: As for :func:`_rescue_tick`
+            (of ``scratch``, ``cand`` and ``cand_edge`` are this call's own).
+        at: ``(n_ev, n_dropped)``: where the robots' reward events and deliveries are written
+            (they are appended from there).
 
     Returns:
-        ``(events, deliveries)``: how many reward events and entries of ``dropped`` were written.
+        ``(n_ev, n_dropped)`` after the robots' events and deliveries.
     """
-    n_ev = 0
-    n_dropped = 0
+    n_ev, n_dropped = at
     n_sites = world.targets.shape[0] - 1
     status, cand, cand_edge = scratch.status, scratch.cand, scratch.cand_edge
     node, carrying, dropped, home = robots.node, robots.carrying, scratch.dropped, world.home
-    for i in range(node.shape[0]):
+    for i in range(lo, hi):
         # when at_home: home_visit (done); when carrying: drop_off. A robot at home that carries
         # nothing fails the branch (`when carrying` fails) and goes on to the next ones.
         if node[i] == home and carrying[i]:
@@ -132,6 +133,98 @@ def _rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
             if branch == 1:
                 status[i] = FAIL
             branch += 1
+    return n_ev, n_dropped
+
+
+@njit(refcounts=False)
+def _rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
+    """Tick the rescue tree of every robot, its home visit done (by the school, before the call).
+
+    A robot at home is in the home branch: its visit is done, so only the drop-off is left
+    (``when carrying: drop_off``; the school judges its teachers after the call: the robots in
+    ``scratch.dropped``); one that carries nothing goes on.
+
+    Args:
+        robots: The swarm's arrays, updated in place.
+        tick: The tick number and its draws.
+        world: Home, the victim sites, the targets and the true graph.
+        plans: The plan book's tables and the teachers' live exploration rates.
+        rules: The swarm's rules and the students' options.
+        samples: The sample buffer (sized by the caller).
+        events: Output: the reward events, in robot order.
+        scratch: Output ``status`` and ``dropped``; scratch ``cand``, ``cand_edge``.
+
+    Returns:
+        ``(events, deliveries)``: how many reward events and entries of ``dropped`` were written.
+    """
+    n = robots.node.shape[0]
+    return _rescue_robots(0, n, robots, tick, world, plans, rules, samples, events, scratch, (0, 0))
+
+
+BLOCK = 256
+"""Robots per block of :func:`rescue_tick_blocks` (fixed: the results never depend on the
+threads)."""
+
+
+def blocks_for(n: int, width: int) -> S.Blocks:
+    """:class:`~edlc.sim.rescue.structs.Blocks` for ``n`` robots, candidate rows of ``width``."""
+    k = max(1, -(-n // BLOCK))
+    return S.Blocks(
+        np.zeros((k, 2), np.int64), np.zeros((k, width), np.int64), np.zeros((k, width), np.int64)
+    )
+
+
+@njit(parallel=True, refcounts=False)
+def rescue_tick_blocks(robots, tick, world, plans, rules, samples, events, scratch, blocks):  # noqa: D417
+    """:func:`_rescue_tick` with blocks of :data:`BLOCK` robots on numba's threads.
+
+    Robots act independently (each writes only its own slots; the world, the plans and the rules
+    are read-only in the tree), so the blocks can run at once. Block ``b`` writes its reward events
+    from ``b * BLOCK * per_robot`` and its deliveries from ``b * BLOCK``; they are then moved
+    together in block order, so the events, the deliveries and everything else are those of
+    :func:`_rescue_tick`, bit for bit, for any number of threads.
+
+    Args:
+        robots, tick, world, plans, rules, samples, events, scratch: As for :func:`_rescue_tick`
+            (``events`` holds ``per_robot`` entries per robot: :func:`max_events_per_robot`).
+        blocks: Each block's counts and candidate rows (:func:`blocks_for`).
+
+    Returns:
+        As :func:`_rescue_tick`.
+    """
+    n = robots.node.shape[0]
+    per_robot = events.robot.shape[0] // n
+    # (numba 0.68 loses the writes to an array taken from a NamedTuple inside a prange loop:
+    # every field is taken out before it, and the robots are ticked by a called kernel, not an
+    # inlined one)
+    count, cands, cand_edges = blocks.count, blocks.cand, blocks.cand_edge
+    status, done, xbt_reward, dropped, values = (
+        scratch.status, scratch.done, scratch.xbt_reward, scratch.dropped, scratch.values
+    )  # fmt: skip
+    for b in prange(count.shape[0]):
+        lo = b * BLOCK
+        hi = min(lo + BLOCK, n)
+        own = S.Scratch(status, done, xbt_reward, dropped, cands[b], cand_edges[b], values)
+        at = (lo * per_robot, lo)
+        n_ev, n_dropped = _rescue_robots(
+            lo, hi, robots, tick, world, plans, rules, samples, events, own, at
+        )
+        count[b, 0] = n_ev - at[0]
+        count[b, 1] = n_dropped - at[1]
+    n_ev = 0
+    n_dropped = 0
+    robot, kind, value = events.robot, events.kind, events.value
+    for b in range(count.shape[0]):  # (each block's rows move left, or stay: in order is safe)
+        first = b * BLOCK * per_robot
+        for j in range(first, first + count[b, 0]):
+            robot[n_ev] = robot[j]
+            kind[n_ev] = kind[j]
+            value[n_ev] = value[j]
+            n_ev += 1
+        first = b * BLOCK
+        for j in range(first, first + count[b, 1]):
+            dropped[n_dropped] = dropped[j]
+            n_dropped += 1
     return n_ev, n_dropped
 
 

@@ -22,6 +22,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from edlc.sim.rescue.leaves import RescueSwarm
 
 __all__ = [
+    "Blocks",
     "Drives",
     "Events",
     "Plans",
@@ -136,6 +137,20 @@ class Scratch(NamedTuple):
     """Scratch: each candidate's edge (-1: a planned hop that is not one)."""
     values: Array
     """Scratch: each candidate's Q-value (the RL(Q) engine)."""
+
+
+class Blocks(NamedTuple):
+    """Each block's own counts and scratch rows in a parallel tick.
+
+    (:func:`~edlc.sim.rescue.kernels.rescue_tick_blocks`.)
+    """
+
+    count: Array
+    """``(B, 2)`` output: each block's reward events and deliveries."""
+    cand: Array
+    """``(B, width)`` scratch: each block's candidates (as :attr:`Scratch.cand`)."""
+    cand_edge: Array
+    """``(B, width)`` scratch: their edges."""
 
 
 class QLearner(NamedTuple):

@@ -1,10 +1,11 @@
 """Benchmark of whole runs (``edlc.experiment.run``): wall time and robot-ticks/s, per engine.
 
-Every case runs three ways, one after the other (the same load), so their figures stand side by
+Every case runs four ways, one after the other (the same load), so their figures stand side by
 side: ``compiled`` (the compiled engine, whole ticks in compiled segments where the run allows:
-:mod:`edlc.experiment.segments`, the default), ``compiled-ticks`` (the compiled engine played tick
-by tick: ``Simulation.segments = False``, the loop before the segments) and ``batched`` (the
-batched XBT evaluator):
+:mod:`edlc.experiment.segments`, the default, with ``--threads auto``: the tree in parallel
+blocks of robots from 1,024 robots), ``compiled-serial`` (the same with ``--threads 1``),
+``compiled-ticks`` (the compiled engine played tick by tick: ``Simulation.segments = False``, the
+loop before the segments) and ``batched`` (the batched XBT evaluator):
 
 * ``paper-static``: 200 nodes, 50 robots, 100 episodes x 250 ticks, one DP teacher, unrecorded
   and recorded (MCAP to a temporary file; its size is reported). The recording overhead is
@@ -62,15 +63,18 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numba
+
 import edlc.teachers.dp
 from edlc.experiment import RunConfig, run
 from edlc.experiment.loop import Simulation
+from edlc.experiment.threads import parallel_tree, set_threads
 from edlc.sim.scenario import load_scenario
 
 ORIGINAL_SECONDS = 313.0
 """The original LuaJIT code on paper-static (``run-original.sh default``), measured on this kind
 of machine (2026-12, ``docs/original-experiment.md``): the reference when luajit is absent."""
-ENGINES = ("compiled", "compiled-ticks", "batched")
+ENGINES = ("compiled", "compiled-serial", "compiled-ticks", "batched")
 ORIGINAL = Path(__file__).resolve().parents[2] / "shared" / "original" / "run-original.sh"
 
 
@@ -106,7 +110,8 @@ def _case(
     config = RunConfig(
         scenario=sc, teachers=teachers, engine="compiled" if engine != "batched" else engine
     )
-    Simulation.segments = engine == "compiled"
+    Simulation.segments = engine in ("compiled", "compiled-serial")
+    set_threads(1 if engine == "compiled-serial" else None)
     with tempfile.TemporaryDirectory() as tmp, _timed_plans() as plans:
         out = Path(tmp) / "run.mcap" if recorded else None
         started = time.perf_counter()
@@ -114,6 +119,7 @@ def _case(
             result = run(config, out)
         finally:
             Simulation.segments = True
+            set_threads(None)
         total = time.perf_counter() - started
         size = out.stat().st_size if out is not None else 0
     ticks = result.ticks
@@ -127,6 +133,8 @@ def _case(
         "episodes": sc.episodes,
         "ticks": ticks,
         "robot_ticks": result.robot_ticks,
+        "parallel_tree": engine == "compiled" and parallel_tree(sc.robots),
+        "threads": numba.get_num_threads(),
         "wall_seconds": round(result.wall_seconds, 3),
         "setup_seconds": round(total - result.wall_seconds, 3),
         "robot_ticks_per_s": round(result.robot_ticks / result.wall_seconds),

@@ -187,3 +187,26 @@ def test_poses_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeyp
     ticks = sorted(set(run_.frame("/swarm/poses")["tick"].tolist()))
     assert ticks == list(range(0, 2 * config.scenario.ticks, 7))
     assert run_.topics["/swarm/state"].count == 2 * config.scenario.ticks
+
+
+def test_state_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeypatch: Any) -> None:
+    """``recording.state_every``: the state at the multiples of K, the same file both ways, and
+    ``replay --verify`` re-creates it (the option is in the recorded scenario)."""
+    from edlc.experiment.verify import verify_run
+    from edlc.record import read_run
+
+    config = RunConfig(
+        scenario=small(episodes=2, **{"recording.state_every": 5, "recording.poses_every": 10}),
+        teachers=("oracle", "dp"),
+        mix=True,
+        engine="compiled",
+    )
+    by_tick = _recording(config, tmp_path / "tick.mcap", False, monkeypatch)
+    in_segments = _recording(config, tmp_path / "segments.mcap", True, monkeypatch)
+    assert in_segments == by_tick
+    run_ = read_run(tmp_path / "segments.mcap")
+    state = run_.frame("/swarm/state")
+    assert sorted(set(state["tick"].tolist())) == list(range(0, 2 * config.scenario.ticks, 5))
+    assert run_.config["scenario"]["recording"]["state_every"] == 5
+    result = verify_run(tmp_path / "segments.mcap")
+    assert result.ok, result.describe()

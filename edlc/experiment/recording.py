@@ -151,21 +151,23 @@ class RunRecorder:
         rec, s = self.rec, swarm.index
         node, target, carrying, activity, x, y, heading = state
         continuous = swarm.world is not self.parts.world
-        rec.swarm_state(
-            tick,
-            episode=episode,
-            node=node,
-            target=self.target_nodes(target),
-            carrying=carrying,
-            teacher=step.teacher,
-            reward=step.reward,
-            activity=activity,
-            swarm=s,
-            x=x if continuous else None,
-            y=y if continuous else None,
-            heading=heading,
-        )
-        if tick % self.config.scenario.poses_every == 0:
+        scenario = self.config.scenario
+        if tick % scenario.state_every == 0:
+            rec.swarm_state(
+                tick,
+                episode=episode,
+                node=node,
+                target=self.target_nodes(target),
+                carrying=carrying,
+                teacher=step.teacher,
+                reward=step.reward,
+                activity=activity,
+                swarm=s,
+                x=x if continuous else None,
+                y=y if continuous else None,
+                heading=heading,
+            )
+        if tick % scenario.poses_every == 0:
             rec.poses(tick, x, y, swarm=s)
         if step.robot.size:
             rec.rewards(

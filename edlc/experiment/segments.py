@@ -382,6 +382,7 @@ class TickSegments:
             activity=activity[:n], x=x, y=y,
             events=(ev_start[: n + 1], ev_robot, ev_kind, ev_value),
             poses_every=rec.config.scenario.poses_every,
+            state_every=rec.config.scenario.state_every,
         )  # fmt: skip
 
     def messages(self, rec: RunRecorder, first: int, n: int, episode: int) -> list[Entry | None]:

@@ -97,4 +97,4 @@ def _most_threads() -> int:
         return 1
     import numba
 
-    return int(numba.config.NUMBA_NUM_THREADS)
+    return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]

@@ -286,6 +286,7 @@ class TopicWriters(WriterBase):
         y: np.ndarray,
         events: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         poses_every: int = 1,
+        state_every: int = 1,
     ) -> list[list[Entry]]:
         """Encode, not write, the state, poses and reward events of a swarm over ``W`` ticks.
 
@@ -303,21 +304,28 @@ class TopicWriters(WriterBase):
             events: ``(start, robot, kind, value)``: tick ``k``'s reward events are
                 ``start[k] .. start[k + 1] - 1`` of the other three.
             poses_every: Poses only at the ticks that are multiples of this.
+            state_every: The state only at the ticks that are multiples of this.
 
         Returns:
             Per tick, its messages in the order the per-tick methods write them.
         """
         w, n = node.shape
         ticks = np.asarray(ticks, np.int64)
+        stated = np.flatnonzero(ticks % state_every == 0)
+        q = stated.size
+        every = q == w
         state_fields = [
-            np.ascontiguousarray(node, "<i4"), np.ascontiguousarray(target, "<i4"),
-            np.ascontiguousarray(carrying, np.bool_), np.ascontiguousarray(teacher, "<i4"),
-            np.ascontiguousarray(reward, "<f8"), np.ascontiguousarray(activity, "<i4"),
+            np.ascontiguousarray(f if every else f[stated], dtype)
+            for f, dtype in ((node, "<i4"), (target, "<i4"), (carrying, np.bool_),
+                             (teacher, "<i4"), (reward, "<f8"), (activity, "<i4"))
         ]  # fmt: skip
-        flats = [f.reshape(-1).view(np.uint8) for f in state_fields]
-        offsets = np.stack([np.arange(w + 1, dtype=np.int64) * (f.size // w) for f in flats])
-        scalars = np.stack([ticks, np.full(w, episode), np.full(w, swarm)], axis=1)
-        states = _encode(scalars, _STATE_TAGS, _STATE_FIELDS, flats, offsets, w)
+        states: list[Any] = []
+        if q:
+            flats = [f.reshape(-1).view(np.uint8) for f in state_fields]
+            offsets = np.stack([np.arange(q + 1, dtype=np.int64) * (f.size // q) for f in flats])
+            scalars = np.stack([ticks[stated], np.full(q, episode), np.full(q, swarm)], axis=1)
+            states = _encode(scalars, _STATE_TAGS, _STATE_FIELDS, flats, offsets, q)
+        state_of = dict(zip(stated.tolist(), range(q), strict=True))
         # poses: timestamp and template as is, then the float32 points (z = 0)
         posed = np.flatnonzero(ticks % poses_every == 0)
         p = posed.size
@@ -357,7 +365,9 @@ class TopicWriters(WriterBase):
         poses_topic = S.poses_topic(swarm)
         out: list[list[Entry]] = []
         for k, tick in enumerate(ticks.tolist()):
-            row: list[Entry] = [(S.STATE_TOPIC, S.SwarmState, tick, states[k], episode)]
+            row: list[Entry] = []
+            if k in state_of:
+                row.append((S.STATE_TOPIC, S.SwarmState, tick, states[state_of[k]], episode))
             if k in pose_of:
                 row.append((poses_topic, S.PointCloud, tick, poses[pose_of[k]], None))
             out.append(row)

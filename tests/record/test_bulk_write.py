@@ -77,6 +77,7 @@ def windows(draw: Any) -> dict[str, Any]:
             draw(_floats(m)),
         ),
         "poses_every": draw(st.sampled_from([1, 2, 5])),
+        "state_every": draw(st.sampled_from([1, 3])),
     }
 
 
@@ -86,11 +87,13 @@ def test_tick_batch_is_the_per_tick_methods_message_for_message(window: dict[str
     rec = _Captured()
     start, robot, kind, value = window["events"]
     for k, tick in enumerate(window["ticks"].tolist()):
-        rec.swarm_state(
-            tick, episode=window["episode"], node=window["node"][k], target=window["target"][k],
-            carrying=window["carrying"][k], teacher=window["teacher"][k],
-            reward=window["reward"][k], activity=window["activity"][k], swarm=window["swarm"],
-        )  # fmt: skip
+        if tick % window["state_every"] == 0:
+            rec.swarm_state(
+                tick, episode=window["episode"], node=window["node"][k],
+                target=window["target"][k], carrying=window["carrying"][k],
+                teacher=window["teacher"][k], reward=window["reward"][k],
+                activity=window["activity"][k], swarm=window["swarm"],
+            )  # fmt: skip
         if tick % window["poses_every"] == 0:
             rec.poses(tick, window["x"][k], window["y"][k], swarm=window["swarm"])
         a, b = start[k], start[k + 1]

@@ -446,7 +446,10 @@ class _TapRecorder(Recorder):
             kept = self._states[S.STATE_TOPIC] = self._tap.topic(S.STATE_TOPIC, "edlc.SwarmState")
         episode, swarm = int(fields["episode"]), int(fields["swarm"])
         teacher, reward = fields["teacher"], fields["reward"]
+        every = int(fields.get("state_every", 1))
         for k, tick in enumerate(np.asarray(ticks).tolist()):
+            if tick % every:
+                continue  # (no state written at this tick)
             kept.count += 1
             kept.messages.append(((tick, episode, swarm), (_copy(teacher[k]), _copy(reward[k]))))
         return out

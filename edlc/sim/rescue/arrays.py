@@ -157,7 +157,7 @@ class SampleBuffer:
     def _hold(self, records: np.ndarray) -> None:
         """Keep ``records`` and point the field views at it."""
         self.records = records
-        for name in SAMPLE_RECORD.names:
+        for name in ("tick", "cost", "src", "dst", "teacher", "failed"):
             setattr(self, name, records[name])
 
     @property

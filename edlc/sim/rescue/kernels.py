@@ -197,7 +197,7 @@ def rescue_tick_blocks(robots, tick, world, plans, rules, samples, events, scrat
     # (numba 0.68 loses the writes to an array taken from a NamedTuple inside a prange loop:
     # every field is taken out before it, and the robots are ticked by a called kernel, not an
     # inlined one)
-    count, cands, cand_edges = blocks.count, blocks.cand, blocks.cand_edge
+    count, cands, cand_edges = blocks.counts, blocks.cand, blocks.cand_edge
     status, done, xbt_reward, dropped, values = (
         scratch.status, scratch.done, scratch.xbt_reward, scratch.dropped, scratch.values
     )  # fmt: skip

@@ -145,7 +145,7 @@ class Blocks(NamedTuple):
     (:func:`~edlc.sim.rescue.kernels.rescue_tick_blocks`.)
     """
 
-    count: Array
+    counts: Array
     """``(B, 2)`` output: each block's reward events and deliveries."""
     cand: Array
     """``(B, width)`` scratch: each block's candidates (as :attr:`Scratch.cand`)."""

@@ -171,6 +171,15 @@ class RecordingParams(_Model):
         le=MAX_TICKS,
         description="write /swarm/poses every this many ticks (the ticks that are multiples)",
     )
+    state_every: int = Field(
+        1,
+        ge=1,
+        le=MAX_TICKS,
+        description=(
+            "write /swarm/state every this many ticks (the ticks that are multiples; the"
+            " figures and replays that read it then see those ticks)"
+        ),
+    )
 
 
 class DamageEvent(_Model):
@@ -338,6 +347,11 @@ class Scenario(_Model):
     def poses_every(self) -> int:
         """Ticks between two ``/swarm/poses`` messages (``recording.poses_every``, default 1)."""
         return 1 if self.recording is None else self.recording.poses_every
+
+    @property
+    def state_every(self) -> int:
+        """Ticks between two ``/swarm/state`` messages (``recording.state_every``, default 1)."""
+        return 1 if self.recording is None else self.recording.state_every
 
     @property
     def dt_ns(self) -> int:

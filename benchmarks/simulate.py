@@ -3,7 +3,7 @@
 Every case runs four ways, one after the other (the same load), so their figures stand side by
 side: ``compiled`` (the compiled engine, whole ticks in compiled segments where the run allows:
 :mod:`edlc.experiment.segments`, the default, with ``--threads auto``: the tree in parallel
-blocks of robots from 1,024 robots), ``compiled-serial`` (the same with ``--threads 1``),
+blocks of robots from 512 robots), ``compiled-serial`` (the same with ``--threads 1``),
 ``compiled-ticks`` (the compiled engine played tick by tick: ``Simulation.segments = False``, the
 loop before the segments) and ``batched`` (the batched XBT evaluator):
 

@@ -1,7 +1,7 @@
 """The tick kernel on several threads: the same bits as the serial path, for any thread count.
 
 A graph-world swarm in compiled segments ticks its tree in blocks of robots on numba's threads
-(:func:`~edlc.sim.rescue.kernels.rescue_tick_blocks`) from 1,024 robots, or when asked
+(:func:`~edlc.sim.rescue.kernels.rescue_tick_blocks`) from 512 robots, or when asked
 (``--threads N``, ``EDLC_THREADS``). Here:
 
 * whole recordings made in fresh processes with ``NUMBA_NUM_THREADS`` 1, 2 and 4 (the serial

@@ -176,7 +176,7 @@ def simulate(
     threads: Annotated[
         str | None,
         typer.Option(
-            help="Threads of the tick kernel: auto (parallel blocks of robots from 1,024 robots, "
+            help="Threads of the tick kernel: auto (parallel blocks of robots from 512 robots, "
             "on NUMBA_NUM_THREADS threads), 1 (serial) or N (blocks on N threads). The same "
             "bits for any choice.",
             envvar="EDLC_THREADS",

@@ -26,9 +26,10 @@ from edlc.errors import EdlcError
 
 __all__ = ["PARALLEL_MIN_ROBOTS", "ThreadsError", "parallel_tree", "parse_threads", "set_threads"]
 
-PARALLEL_MIN_ROBOTS = 1024
-"""``auto`` runs the tree in parallel blocks from this many robots (``benchmarks/simulate.py``:
-the blocks gain from about 1,000 robots on 2 cores)."""
+PARALLEL_MIN_ROBOTS = 512
+"""``auto`` runs the tree in parallel blocks from this many robots. Measured on 2 cores (the
+kernel's seconds over 20 paper-static episodes): 0.31 s in blocks against 0.37 s serial at 500
+robots, 0.21 s against 0.19 s at 250."""
 
 _chosen: int | None = None
 """The threads set by :func:`set_threads` (``None``: ``EDLC_THREADS``, else ``auto``)."""

@@ -68,7 +68,6 @@ def small(**overrides: Any) -> Any:
     return load_scenario("small", {"episodes": 3, **overrides})
 
 
-@needs_jit
 @pytest.mark.parametrize(
     ("teachers", "mix", "overrides"),
     [
@@ -84,7 +83,6 @@ def test_blocks_play_the_serial_run(chosen, teachers, mix, overrides) -> None:
     assert_blocks_play_the_serial_run(config)
 
 
-@needs_jit
 @settings(
     max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

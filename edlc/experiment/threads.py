@@ -14,7 +14,7 @@ The choice (``edlc simulate --threads``, or the ``EDLC_THREADS`` environment var
   there);
 * ``1``: the serial path;
 * ``N`` (2 or more): the blocks for every swarm, on ``N`` threads (at most
-  ``NUMBA_NUM_THREADS``).
+  ``NUMBA_NUM_THREADS``; under ``EDLC_NO_JIT=1`` the blocks run one after the other).
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def parse_threads(text: str | int | None) -> int:
     if n < 1:
         raise ThreadsError(f"threads must be 'auto' or a positive number, not {text!r}")
     most = _most_threads()
-    if n > most:
+    if JIT and n > most:
         raise ThreadsError(
             f"threads {n} is more than numba's {most} (set NUMBA_NUM_THREADS={n} to allow it)"
         )
@@ -77,18 +77,14 @@ def parallel_tree(n_robots: int) -> bool:
         ThreadsError: ``EDLC_THREADS`` holds something :func:`parse_threads` refuses.
     """
     chosen = _chosen if _chosen is not None else parse_threads(os.environ.get("EDLC_THREADS"))
-    if not JIT:
-        return False
-    import numba
-
     if chosen == 0:
-        if n_robots < PARALLEL_MIN_ROBOTS or _most_threads() < 2:
-            return False
-        numba.set_num_threads(_most_threads())
-        return True
+        chosen = _most_threads() if n_robots >= PARALLEL_MIN_ROBOTS else 1
     if chosen == 1:
         return False
-    numba.set_num_threads(chosen)
+    if JIT:  # (without numba the blocks run one after the other, as plain Python)
+        import numba
+
+        numba.set_num_threads(chosen)
     return True
 
 

@@ -9,7 +9,8 @@ deterministic bytes), zstd-compressed, with these keys:
   which teacher models the recorder has written);
 * ``world.*``: the world graph as it is then (damage replaces it);
 * ``teacher<g>.*``: each teacher's own ``state_dict`` (model, epsilon, pending samples, ...);
-* ``swarm<s>.robots.*``: the robots' arrays and their sample buffers (filled slots only);
+* ``swarm<s>.robots.*``: the robots' arrays; ``swarm<s>.samples.*`` their sample buffers: each
+  robot's count, and each field's held samples, robot by robot in time order (one flat array);
 * ``swarm<s>.school.*``: trust, promises, deliveries, the plan book (every plan's tables).
 
 :func:`restore` puts a snapshot into a freshly built :class:`~edlc.experiment.loop.Simulation`
@@ -47,7 +48,12 @@ __all__ = [
 ]
 
 SNAPSHOT_PREFIX = "snapshots/episode-"
-_FORMAT = 1
+_FORMAT = 2
+"""Format 2 keeps a robot's held samples only (its filled slots, robot by robot); format 1 kept
+every robot's slots up to the longest buffer, stale ones included."""
+_FORMATS_READ = (1, 2)
+_SMALL_SNAPSHOT = 16 << 20
+"""Snapshots up to this many bytes are compressed at zstd level 9, larger ones at level 3."""
 _SCHOOL_ARRAYS = (
     "current",
     "source",
@@ -107,10 +113,17 @@ def capture(sim: Simulation, episode: int, recorded_models: list[bool]) -> bytes
 
 
 def compress(npz: bytes) -> bytes:
-    """The attachment's bytes of a snapshot's ``.npz`` (zstd level 9)."""
+    """The attachment's bytes of a snapshot's ``.npz`` (zstd: level 9, level 3 above 16 MB).
+
+    A large swarm's snapshot is hundreds of MB (at 10,000 robots about 300 MB: the samples the
+    robots hold and two plans' tables), where level 9 took 5.2 s a snapshot against 1.6 s at
+    level 3 for 13% more bytes; a paper-size snapshot is about 100 kB, where the level costs
+    nothing.
+    """
     import zstandard
 
-    return bytes(zstandard.ZstdCompressor(level=9).compress(npz))
+    level = 9 if len(npz) <= _SMALL_SNAPSHOT else 3
+    return bytes(zstandard.ZstdCompressor(level=level).compress(npz))
 
 
 def capture_npz(sim: Simulation, episode: int, recorded_models: list[bool]) -> bytes:
@@ -140,8 +153,9 @@ def capture_npz(sim: Simulation, episode: int, recorded_models: list[bool]) -> b
         buf = robots.samples
         state[f"{p}samples.count"] = buf.count
         width = int(buf.count.max()) if buf.count.size else 0
+        held = np.arange(width) < buf.count[:, None]  # the filled slots, robot by robot
         for name in _SAMPLE_FIELDS:
-            state[f"{p}samples.{name}"] = getattr(buf, name)[:, :width]
+            state[f"{p}samples.{name}"] = getattr(buf, name)[:, :width][held]
         for name in _SCHOOL_ARRAYS:
             state[f"{p}school.{name}"] = getattr(school, name)
         observed = np.array(school._observed, dtype=np.float64).reshape(-1, 4)
@@ -193,7 +207,7 @@ def restore(sim: Simulation, data: bytes) -> tuple[int, list[bool]]:
     try:
         state = read_state(zstandard.ZstdDecompressor().decompress(data, max_output_size=2**34))
         meta = json.loads(bytes(state.pop("meta")).decode())
-        if meta.get("format") != _FORMAT:
+        if meta.get("format") not in _FORMATS_READ:
             raise SnapshotError(f"snapshot format {meta.get('format')!r} is not {_FORMAT}")
         if len(meta["swarms"]) != len(sim.swarms):
             raise SnapshotError("the snapshot is of a run with another number of swarms")
@@ -225,12 +239,19 @@ def _restore_swarm(swarm: Any, state: dict[str, Any], info: dict[str, Any], p: s
             raise SnapshotError(f"{p}robots.{key}: shape {saved.shape} is not {value.shape}")
         value[...] = saved
     buf = robots.samples
-    buf.count[...] = state[f"{p}samples.count"]
-    width = state[f"{p}samples.tick"].shape[1]
+    count = state[f"{p}samples.count"]
+    buf.count[...] = count
+    width = int(count.max()) if count.size else 0
     if width > buf.capacity:
         buf.grow(width)
+    ragged = state[f"{p}samples.tick"].ndim == 1  # (format 2; format 1 kept (N, width) rows)
+    held = np.arange(width) < buf.count[:, None]
     for name in _SAMPLE_FIELDS:
-        getattr(buf, name)[:, :width] = state[f"{p}samples.{name}"]
+        saved = state[f"{p}samples.{name}"]
+        if ragged:
+            getattr(buf, name)[:, :width][held] = saved
+        else:
+            getattr(buf, name)[:, : saved.shape[1]] = saved
     _set_rng(robots.random._rng, info["robots_rng"])
     robots.tick = int(info["robots_tick"])
     for name in _SCHOOL_ARRAYS:

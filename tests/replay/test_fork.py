@@ -161,3 +161,41 @@ def test_a_damaged_snapshot_falls_back_to_re_simulation(tmp_path: Path, monkeypa
     fork(parent, 47, tmp_path / "f.mcap", progress=said.append)
     assert any(s.startswith("warning: snapshot does not restore") for s in said)
     assert _messages(tmp_path / "f.mcap") == _messages(parent)
+
+
+def test_a_format_1_snapshot_still_restores(tmp_path: Path) -> None:
+    """Runs recorded before format 2 hold every robot's sample slots up to the longest buffer
+    (``(N, width)`` rows); they restore to the state a format-2 snapshot gives."""
+    import json as json_
+
+    import numpy as np
+    import zstandard
+
+    from edlc.experiment.loop import Simulation
+    from edlc.experiment.snapshot import SNAPSHOT_PREFIX, capture_npz, compress, restore
+    from edlc.teachers.artifacts import read_state, write_state
+
+    sc = load_scenario("small", {"episodes": 3, "robots": 6, "ticks": 30, "victims.locate_p": 0.3})
+    config = RunConfig(scenario=sc, teachers=("oracle", "dp"), mix=True)
+    run(config, tmp_path / "parent.mcap")
+    data = read_run(tmp_path / "parent.mcap").attachments[f"{SNAPSHOT_PREFIX}00003.npz.zst"].data
+    state = read_state(zstandard.ZstdDecompressor().decompress(data))
+    meta = json_.loads(bytes(state["meta"]).decode())
+    assert meta["format"] == 2
+    count = state["swarm0.samples.count"]
+    assert count.sum() > 0 and state["swarm0.samples.tick"].ndim == 1
+    width = int(count.max())
+    held = np.arange(width) < count[:, None]
+    for name in ("tick", "src", "dst", "cost", "failed", "teacher"):
+        flat = state[f"swarm0.samples.{name}"]
+        rows = np.zeros((count.size, width), flat.dtype)
+        rows[held] = flat
+        state[f"swarm0.samples.{name}"] = rows
+    state["meta"] = np.frombuffer(json_.dumps({**meta, "format": 1}).encode(), np.uint8)
+    old = compress(write_state(state))
+    restored = []
+    for snapshot in (data, old):
+        sim = Simulation(config)
+        assert restore(sim, snapshot)[0] == 3
+        restored.append(capture_npz(sim, 3, [True, True]))
+    assert restored[0] == restored[1]

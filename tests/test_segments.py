@@ -99,8 +99,11 @@ def test_random_runs_are_the_same_in_segments(
     )
 
 
-def test_the_sample_buffer_and_the_hand_in_log_grow_mid_segment() -> None:
+def test_the_sample_buffer_and_the_hand_in_log_grow_mid_segment(monkeypatch: Any) -> None:
     """Robots that stay away from home long fill their buffers: the call returns, grows, goes on."""
+    from edlc.sim.rescue import arrays
+
+    monkeypatch.setattr(arrays, "INITIAL_CAPACITY", 64)
     scenario = small(episodes=2, ticks=300, **{"victims.locate_p": 0.0})
     sim = assert_same_run(RunConfig(scenario=scenario, teachers=("dp",), engine="compiled"))
     assert sim.swarms[0].robots.samples.capacity > 64  # (it grew)

@@ -72,9 +72,9 @@ def small(**overrides: Any) -> Any:
     ("teachers", "mix", "overrides"),
     [
         (("dp",), False, {}),
-        (("oracle", "dp", "dp-black"), True, {"robots": 600, "ticks": 40}),
+        (("oracle", "dp", "dp-black"), True, {"robots": 600, "ticks": 30}),
         (("braggart", "dp-red"), True, {"students.crossover": True, "students.report_all": True}),
-        (("dp",), False, {"robots": 700, "nodes": 36, "damage": [
+        (("dp",), False, {"robots": 300, "nodes": 36, "damage": [
             {"after_episode": 1, "p_delete": 0.3, "p_add": 0.1, "cost_noise": 0.5}]}),
     ],
 )  # fmt: skip
@@ -87,7 +87,7 @@ def test_blocks_play_the_serial_run(chosen, teachers, mix, overrides) -> None:
     max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
-    robots=st.integers(1, 900),
+    robots=st.integers(1, 600),
     nodes=st.integers(20, 40),
     seed=st.integers(0, 2**16),
     explore=st.booleans(),

@@ -17,6 +17,7 @@ from edlc.sim.rescue.samples import Samples
 
 __all__ = [
     "GROUPS",
+    "INITIAL_CAPACITY",
     "RECENT",
     "SAMPLE_RECORD",
     "SampleBuffer",
@@ -131,6 +132,13 @@ SAMPLE_RECORD = np.dtype(
 """One held sample: 32 bytes, every field of a move in one place (one cache line per two)."""
 
 
+INITIAL_CAPACITY = 1024
+"""Samples per robot a new buffer has room for. The zeros are the operating system's lazy pages
+(numpy's ``zeros`` is ``calloc``), so room a robot does not fill costs no memory; a robot far from
+home for three episodes at ``large`` holds about 600 samples, and growing from 64 took four copies
+(0.4 s, and the old and the new arrays at once)."""
+
+
 class SampleBuffer:
     """Per-robot buffers of the move samples a student collects until it hands them in.
 
@@ -150,9 +158,10 @@ class SampleBuffer:
     failed: np.ndarray
     teacher: np.ndarray
 
-    def __init__(self, n: int, capacity: int = 64) -> None:
+    def __init__(self, n: int, capacity: int | None = None) -> None:
         self.count = np.zeros(n, dtype=np.int64)
-        self._hold(np.zeros((n, capacity), dtype=SAMPLE_RECORD))
+        room = INITIAL_CAPACITY if capacity is None else capacity
+        self._hold(np.zeros((n, room), dtype=SAMPLE_RECORD))
 
     def _hold(self, records: np.ndarray) -> None:
         """Keep ``records`` and point the field views at it."""

@@ -332,9 +332,10 @@ def main(argv: list[str]) -> None:
         _case("warm-up", "small", {"episodes": 1}, True, engine)
     rows = []
     for name, preset, overrides, recorded, teachers in cases:
-        # every kernel the case uses compiled (e.g. the planner of per-node graphs, RL(Q));
-        # a damage schedule needs its episodes, so damage is left out of the warm-up
-        _case("warm-up", preset, {**overrides, "episodes": 1, "ticks": 5, "damage": []},
+        # every kernel the case uses compiled (e.g. the planner of per-node graphs, RL(Q); two
+        # episodes, so that the teachers fold samples and plan again); a damage schedule needs
+        # its episodes, so damage is left out of the warm-up
+        _case("warm-up", preset, {**overrides, "episodes": 2, "ticks": 5, "damage": []},
               recorded, "compiled", teachers)  # fmt: skip
         for engine in ENGINES:
             if engine == "batched" and name == "large" and recorded:

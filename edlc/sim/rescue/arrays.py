@@ -17,6 +17,7 @@ from edlc.sim.rescue.samples import Samples
 
 __all__ = [
     "GROUPS",
+    "INITIAL_BYTES",
     "INITIAL_CAPACITY",
     "RECENT",
     "SAMPLE_RECORD",
@@ -25,6 +26,7 @@ __all__ = [
     "TickEvents",
     "TickRandom",
     "group_of",
+    "initial_capacity",
 ]
 
 RECENT = 8
@@ -133,10 +135,24 @@ SAMPLE_RECORD = np.dtype(
 
 
 INITIAL_CAPACITY = 1024
-"""Samples per robot a new buffer has room for. The zeros are the operating system's lazy pages
-(numpy's ``zeros`` is ``calloc``), so room a robot does not fill costs no memory; a robot far from
-home for three episodes at ``large`` holds about 600 samples, and growing from 64 took four copies
-(0.4 s, and the old and the new arrays at once)."""
+"""The most samples per robot a new buffer has room for (:func:`initial_capacity`)."""
+INITIAL_BYTES = 256 << 20
+"""... and the most bytes a new buffer takes."""
+
+
+def initial_capacity(n: int) -> int:
+    """Room per robot of a new buffer of ``n`` robots (a power of two, at least 64).
+
+    :data:`INITIAL_CAPACITY` within :data:`INITIAL_BYTES`. A robot far from home for three
+    episodes at ``large`` holds about 600 samples; growing from 64 there took four copies (0.4 s,
+    the old and the new arrays at once), so a swarm of 10,000 starts at 512. At 100,000 robots the
+    start is 64 again: room the robots do not fill would not stay free (numpy asks for huge pages
+    on large arrays, so one sample commits 2 MB of rows).
+    """
+    room = 64
+    while room * 2 <= INITIAL_CAPACITY and room * 2 * n * SAMPLE_RECORD.itemsize <= INITIAL_BYTES:
+        room *= 2
+    return room
 
 
 class SampleBuffer:
@@ -160,7 +176,7 @@ class SampleBuffer:
 
     def __init__(self, n: int, capacity: int | None = None) -> None:
         self.count = np.zeros(n, dtype=np.int64)
-        room = INITIAL_CAPACITY if capacity is None else capacity
+        room = initial_capacity(n) if capacity is None else capacity
         self._hold(np.zeros((n, room), dtype=SAMPLE_RECORD))
 
     def _hold(self, records: np.ndarray) -> None:

@@ -37,6 +37,7 @@ import contextlib
 import functools
 import hashlib
 import os
+import pickle
 import re
 import shutil
 import sys
@@ -66,7 +67,12 @@ if os.environ.get("EDLC_NO_JIT", "") not in ("", "0"):
 else:
     try:
         import numba
-        from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
+        from numba.core.caching import (
+            CompileResultCacheImpl,
+            FunctionCache,
+            IndexDataCacheFile,
+            _CacheLocator,
+        )
     except ImportError as exc:  # pragma: no cover - numba is a dependency
         JIT_UNAVAILABLE = f"numba is not importable ({exc})"
 
@@ -239,10 +245,35 @@ if JIT:
     class _KeyedImpl(CompileResultCacheImpl):
         _locator_classes = [_KeyedLocator]  # noqa: RUF012 - numba's own layout
 
+    class _SignatureNamedFile(IndexDataCacheFile):
+        """numba's index and data files of a function, each data file named by its signature.
+
+        numba numbers a function's data files in the order it meets their signatures (``.1.nbc``,
+        ``.2.nbc``). Two processes that compile two signatures of one function at once (the
+        test suite's workers) can then both write ``.1.nbc``, and the index of one points at the
+        other's code: a later process loads code of the wrong types and crashes (seen with the
+        robots' loop, called with ``Literal[int](0)`` and with ``int64`` bounds). Named by a
+        digest of the signature, two signatures never share a file; a lost index entry only
+        means one more compile.
+        """
+
+        def save(self, key: Any, data: Any) -> None:
+            overloads = self._load_index()
+            digest = hashlib.sha256(pickle.dumps(key)).hexdigest()[:16]
+            name = f"{self._index_name.removesuffix('.nbi')}.{digest}.nbc"
+            if overloads.get(key) != name:
+                overloads[key] = name
+                self._save_index(overloads)
+            self._save_data(name, data)
+
     class _KeyedCache(FunctionCache):
         """numba's per-function cache, in the folder of :class:`_KeyedLocator`."""
 
         _impl_class = _KeyedImpl
+
+        def __init__(self, py_func: Any) -> None:
+            super().__init__(py_func)
+            self._cache_file.__class__ = _SignatureNamedFile
 
 
 _notice: Callable[[str], None] | None = None

@@ -97,3 +97,34 @@ def test_numba_cache_dir_holds_the_digest_folders(tmp_path: Path) -> None:
     (pkg / "consts.py").write_text("K = 40\n")
     changed = _run(tmp_path, NUMBA_CACHE_DIR=str(cache))
     assert changed["value"] == 41 and changed["hits"] == 0
+
+
+RUN_TWO = """\
+import json, sys
+from stalepkg.kern import add_k
+value = add_k(1) if sys.argv[1] == "int" else add_k(1.5)
+print(json.dumps({"value": value, "hits": sum(add_k.stats.cache_hits.values())}))
+"""
+
+
+def test_two_processes_compiling_two_signatures_at_once_keep_each_its_own_code(
+    tmp_path: Path,
+) -> None:
+    """numba numbers a function's data files by arrival (``.1.nbc``): two processes compiling two
+    signatures at once could both write ``.1.nbc`` and serve one signature the other's code. The
+    files are named by a digest of the signature, so both stay right, here and in later runs."""
+    _package(tmp_path)
+    base = {k: v for k, v in os.environ.items() if k not in ("EDLC_NO_JIT", "NUMBA_CACHE_DIR")}
+    base |= {"PYTHONPATH": str(tmp_path), "PYTHONDONTWRITEBYTECODE": "1"}
+
+    def start(kind: str) -> subprocess.Popen[str]:
+        return subprocess.Popen([sys.executable, "-c", RUN_TWO, kind], cwd=tmp_path, env=base,
+                                stdout=subprocess.PIPE, text=True)  # fmt: skip
+
+    for _ in range(2):  # at once (both compile), then again (both load from the cache)
+        runs = [start("int"), start("float")]
+        got = [json.loads(p.communicate(timeout=300)[0].strip().splitlines()[-1]) for p in runs]
+        assert [g["value"] for g in got] == [2, 2.5]
+    assert all(g["hits"] >= 0 for g in got)
+    files = sorted(p.name for p in tmp_path.rglob("kern.add_k-*.nbc"))
+    assert len(files) == 2 and all(len(name.split(".")[-2]) == 16 for name in files), files

@@ -158,7 +158,10 @@ def _rescue_tick(robots, tick, world, plans, rules, samples, events, scratch):
         ``(events, deliveries)``: how many reward events and entries of ``dropped`` were written.
     """
     n = robots.node.shape[0]
-    return _rescue_robots(0, n, robots, tick, world, plans, rules, samples, events, scratch, (0, 0))
+    zero = np.int64(0)  # (not a literal 0: the blocks call the same compiled code with int64s)
+    return _rescue_robots(
+        zero, n, robots, tick, world, plans, rules, samples, events, scratch, (zero, zero)
+    )
 
 
 BLOCK = 256

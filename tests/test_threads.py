@@ -79,7 +79,7 @@ def small(**overrides: Any) -> Any:
     ],
 )  # fmt: skip
 def test_blocks_play_the_serial_run(chosen, teachers, mix, overrides) -> None:
-    config = RunConfig(scenario=small(**overrides), teachers=teachers, mix=mix)
+    config = RunConfig(scenario=small(**overrides), teachers=teachers, mix=mix, engine="compiled")
     assert_blocks_play_the_serial_run(config)
 
 
@@ -101,7 +101,7 @@ def test_blocks_play_the_serial_run_on_random_worlds(
         **{"students.explore": explore, "students.fallback": fallback},
     )  # fmt: skip
     assert_blocks_play_the_serial_run(RunConfig(scenario=scenario, teachers=("dp", "dp-black"),
-                                                mix=True))  # fmt: skip
+                                                mix=True, engine="compiled"))  # fmt: skip
 
 
 CHILD = """
@@ -153,7 +153,10 @@ def test_auto_takes_the_blocks_for_large_swarms_only(chosen, monkeypatch) -> Non
     assert not parallel_tree(10 * PARALLEL_MIN_ROBOTS)
 
 
-@pytest.mark.parametrize("bad", ["0", "-2", "two", "100000"])
+@pytest.mark.parametrize(
+    "bad",
+    ["0", "-2", "two", pytest.param("100000", marks=needs_jit)],  # (more than numba has)
+)
 def test_a_bad_thread_count_is_one_line(bad) -> None:
     result = CliRunner().invoke(app, ["simulate", "-s", "small", "--no-record", "--threads", bad])
     assert result.exit_code != 0
@@ -195,7 +198,9 @@ def test_no_robot_exceeds_the_event_bound_in_a_tick(seed, extra, explore, q) -> 
     original = engine.tick
     engine.tick = counting(original)  # type: ignore[method-assign]
     try:
-        sim = Simulation(RunConfig(scenario=scenario, teachers=("oracle", "dp"), mix=True))
+        sim = Simulation(
+            RunConfig(scenario=scenario, teachers=("oracle", "dp"), mix=True, engine="compiled")
+        )
         sim.segments = False
         sim.play(None, None)
     finally:

@@ -173,20 +173,25 @@ def test_a_recorded_window_holds_the_largest_tick(tmp_path: Any, monkeypatch: An
     assert narrow == wide
 
 
-def test_poses_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeypatch: Any) -> None:
-    """``recording.poses_every``: poses at the multiples of K, the same file both ways."""
+def _recorded_both_ways(config: RunConfig, tmp_path: Any, monkeypatch: Any) -> Any:
+    """Record ``config`` tick by tick and in segments; assert the same file; read it."""
     from edlc.record import read_run
 
+    by_tick = _recording(config, tmp_path / "tick.mcap", False, monkeypatch)
+    in_segments = _recording(config, tmp_path / "segments.mcap", True, monkeypatch)
+    assert in_segments == by_tick
+    return read_run(tmp_path / "segments.mcap")
+
+
+def test_poses_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeypatch: Any) -> None:
+    """``recording.poses_every``: poses at the multiples of K, the same file both ways."""
     config = RunConfig(
         scenario=small(episodes=2, **{"recording.poses_every": 7}),
         teachers=("oracle", "dp-black"),
         mix=True,
         engine="compiled",
     )
-    by_tick = _recording(config, tmp_path / "tick.mcap", False, monkeypatch)
-    in_segments = _recording(config, tmp_path / "segments.mcap", True, monkeypatch)
-    assert in_segments == by_tick
-    run_ = read_run(tmp_path / "segments.mcap")
+    run_ = _recorded_both_ways(config, tmp_path, monkeypatch)
     ticks = sorted(set(run_.frame("/swarm/poses")["tick"].tolist()))
     assert ticks == list(range(0, 2 * config.scenario.ticks, 7))
     assert run_.topics["/swarm/state"].count == 2 * config.scenario.ticks
@@ -196,7 +201,6 @@ def test_state_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeyp
     """``recording.state_every``: the state at the multiples of K, the same file both ways, and
     ``replay --verify`` re-creates it (the option is in the recorded scenario)."""
     from edlc.experiment.verify import verify_run
-    from edlc.record import read_run
 
     config = RunConfig(
         scenario=small(episodes=2, **{"recording.state_every": 5, "recording.poses_every": 10}),
@@ -204,10 +208,7 @@ def test_state_every_k_ticks_in_segments_and_tick_by_tick(tmp_path: Any, monkeyp
         mix=True,
         engine="compiled",
     )
-    by_tick = _recording(config, tmp_path / "tick.mcap", False, monkeypatch)
-    in_segments = _recording(config, tmp_path / "segments.mcap", True, monkeypatch)
-    assert in_segments == by_tick
-    run_ = read_run(tmp_path / "segments.mcap")
+    run_ = _recorded_both_ways(config, tmp_path, monkeypatch)
     state = run_.frame("/swarm/state")
     assert sorted(set(state["tick"].tolist())) == list(range(0, 2 * config.scenario.ticks, 5))
     assert run_.config["scenario"]["recording"]["state_every"] == 5

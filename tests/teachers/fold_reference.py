@@ -8,7 +8,7 @@ import numpy as np
 
 from edlc.sim.graph import NavGraph
 from edlc.sim.rescue.samples import Samples
-from edlc.teachers.dp import FoldStats, _check, _ratio
+from edlc.teachers.dp import FoldStats, _ratio
 
 
 def numpy_fold(
@@ -18,29 +18,11 @@ def numpy_fold(
     *,
     initial_occurrences: float = 1.0,
 ) -> tuple[NavGraph, np.ndarray, FoldStats]:
-    """Fold samples, in order, into a model (vectorized; same result as one-by-one).
-
-    Args:
-        graph: The model.
-        occurrences: Samples counted so far per model edge (aligned with the edge arrays).
-        samples: The samples, in the order they happened.
-        initial_occurrences: Weight of the first sample of a newly discovered edge.
-
-    Returns:
-        ``(new_model, new_occurrences, stats)``. ``stats.ratio`` is the original update ratio:
-        ``sum |sample - running mean before it| / sum |running mean before it|`` over moves on
-        known edges, where every failure and every move on an unknown edge adds ``(1, inf)``.
-    """
-    n, m = graph.n_nodes, graph.n_edges
-    if not initial_occurrences > 0:
-        raise ValueError("initial_occurrences must be > 0")
-    occurrences = np.asarray(occurrences, dtype=np.float64)
-    if occurrences.shape != (m,):
-        raise ValueError(f"occurrences must have {m} entries")
+    """:func:`edlc.teachers.dp.fold_samples` as numpy arrays (the compiled fold's oracle)."""
+    n, m = graph.n_nodes, graph.n_edges  # (the inputs are valid: the tests make them)
     total = len(samples)
     if total == 0:
         return graph, occurrences, FoldStats(0, 0, 0, 0, 0, float("nan"))
-    _check(graph, samples)
     keys = samples.src.astype(np.int64) * n + samples.dst
     order = np.argsort(keys, kind="stable")
     k, s, f = keys[order], samples.cost[order], samples.failed[order]
